@@ -1,0 +1,241 @@
+"""Read and validate a controller configuration (TOML) into physical gains.
+
+Every problem raises :class:`ConfigError` naming the offending field and the
+fix, so the CLI can print one line and exit 2 without touching any output.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+INT16_MIN = -32768
+INT16_MAX = 32767
+
+#: AVR221 Table 2-1: controller -> (Kp / Kc, Ti / Pc, Td / Pc); 0 means "no such action".
+ZIEGLER_NICHOLS: dict[str, tuple[float, float, float]] = {
+    "P": (0.5, 0.0, 0.0),
+    "PI": (0.45, 0.85, 0.0),
+    "PD": (0.65, 0.0, 0.12),
+    "PID": (0.65, 0.5, 0.12),
+}
+
+#: MCUs the build and simulator tooling know; f_cpu limits are the parts' data-sheet maxima.
+KNOWN_MCUS: dict[str, int] = {"atmega328p": 20_000_000, "attiny85": 20_000_000}
+
+_ALLOWED_KEYS: dict[str, set[str]] = {
+    "": {"pid", "output", "target"},
+    "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols"},
+    "pid.ziegler_nichols": {"controller", "kc", "pc"},
+    "output": {"min", "max", "max_i_term"},
+    "target": {"mcu", "f_cpu"},
+}
+
+
+class ConfigError(ValueError):
+    """A configuration problem: ``field`` names the key, the message says how to fix it."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Physical gains of the ideal parallel controller u = Kp·e + Ki·∫e + Kd·de/dt."""
+
+    sample_period: float  # T, seconds
+    kp: float
+    ki: float  # per second (Kp/Ti)
+    kd: float  # seconds (Kp·Td)
+
+    @property
+    def p_factor_exact(self) -> float:
+        return 128.0 * self.kp
+
+    @property
+    def i_factor_exact(self) -> float:
+        return 128.0 * self.ki * self.sample_period
+
+    @property
+    def d_factor_exact(self) -> float:
+        return 128.0 * self.kd / self.sample_period
+
+
+@dataclass(frozen=True)
+class Config:
+    source: str  # the path as the user gave it, for provenance
+    gains: Gains
+    gains_origin: str  # human-readable: how the gains were given
+    term_fields: tuple[str, str, str]  # config field behind the P, I and D factor
+    output_min: int
+    output_max: int
+    max_i_term: int | None  # output units; None = default (see factors.py)
+    mcu: str
+    f_cpu: int
+
+
+def _number(table: dict[str, Any], key: str, field: str) -> float | None:
+    if key not in table:
+        return None
+    value = table[key]
+    # bool is an int subclass in Python; `kp = true` is a typo, not a gain of 1.
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(field, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(field, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _integer(table: dict[str, Any], key: str, field: str) -> int | None:
+    if key not in table:
+        return None
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(field, f"must be an integer, got {value!r}")
+    return value
+
+
+def _non_negative(value: float | None, field: str, meaning_of_zero: str) -> float:
+    if value is None:
+        return 0.0
+    if value < 0:
+        raise ConfigError(field, f"must be >= 0 (got {value:g}); {meaning_of_zero}")
+    return value
+
+
+def _check_keys(table: dict[str, Any], section: str) -> None:
+    allowed = _ALLOWED_KEYS[section]
+    for key, value in table.items():
+        field = f"{section}.{key}" if section else key
+        if key not in allowed:
+            raise ConfigError(field, f"unknown key; allowed here: {', '.join(sorted(allowed))}")
+        nested = f"{section}.{key}" if section else key
+        if nested in _ALLOWED_KEYS:
+            if not isinstance(value, dict):
+                raise ConfigError(field, "must be a table, e.g. [" + nested + "]")
+            _check_keys(value, nested)
+
+
+def _gains(pid: dict[str, Any]) -> tuple[Gains, str, tuple[str, str, str]]:
+    period = _number(pid, "sample_period", "pid.sample_period")
+    if period is None:
+        raise ConfigError("pid.sample_period", "missing; give the sample period T in seconds")
+    if period <= 0:
+        raise ConfigError("pid.sample_period", f"must be > 0 seconds (got {period:g})")
+
+    given = [key for key in ("kp", "ti", "td", "ki", "kd") if key in pid]
+    if "ziegler_nichols" in pid:
+        if given:
+            raise ConfigError(
+                "pid.ziegler_nichols",
+                f"gains given twice: remove pid.{given[0]} or the [pid.ziegler_nichols] table",
+            )
+        gains, origin = _ziegler_nichols(pid["ziegler_nichols"], period)
+        return gains, origin, ("pid.ziegler_nichols.kc",) * 3
+
+    for standard, parallel in (("ti", "ki"), ("td", "kd")):
+        if standard in pid and parallel in pid:
+            raise ConfigError(
+                f"pid.{parallel}",
+                f"gains given twice: give either pid.{standard} (time) or pid.{parallel} (gain)",
+            )
+    kp = _number(pid, "kp", "pid.kp")
+    if kp is None:
+        raise ConfigError("pid.kp", "missing; give kp, or a [pid.ziegler_nichols] table")
+    if kp < 0:
+        raise ConfigError(
+            "pid.kp", f"must be >= 0 (got {kp:g}); negative gains are not supported, swap "
+            "setpoint and measurement for a reverse-acting loop"
+        )
+    ti = _non_negative(_number(pid, "ti", "pid.ti"), "pid.ti", "use 0 or omit it for no integral action")
+    td = _non_negative(_number(pid, "td", "pid.td"), "pid.td", "use 0 or omit it for no derivative action")
+    ki = _non_negative(_number(pid, "ki", "pid.ki"), "pid.ki", "use 0 or omit it for no integral action")
+    kd = _non_negative(_number(pid, "kd", "pid.kd"), "pid.kd", "use 0 or omit it for no derivative action")
+    if ti > 0:
+        ki = kp / ti
+    if td > 0:
+        kd = kp * td
+    origin = ", ".join(f"{key} = {pid[key]!r}" for key in ("kp", "ti", "td", "ki", "kd") if key in pid)
+    fields = ("pid.kp", "pid.ki" if "ki" in pid else "pid.ti", "pid.kd" if "kd" in pid else "pid.td")
+    return Gains(period, kp, ki, kd), origin, fields
+
+
+def _ziegler_nichols(table: dict[str, Any], period: float) -> tuple[Gains, str]:
+    controller = table.get("controller")
+    if controller not in ZIEGLER_NICHOLS:
+        raise ConfigError(
+            "pid.ziegler_nichols.controller",
+            f"must be one of {', '.join(repr(name) for name in ZIEGLER_NICHOLS)} (got {controller!r})",
+        )
+    kc = _number(table, "kc", "pid.ziegler_nichols.kc")
+    pc = _number(table, "pc", "pid.ziegler_nichols.pc")
+    if kc is None or kc <= 0:
+        raise ConfigError("pid.ziegler_nichols.kc", "give the ultimate gain Kc, a number > 0")
+    if pc is None or pc <= 0:
+        raise ConfigError("pid.ziegler_nichols.pc", "give the ultimate period Pc in seconds, a number > 0")
+    kp_ratio, ti_ratio, td_ratio = ZIEGLER_NICHOLS[controller]
+    kp = kp_ratio * kc
+    ki = kp / (ti_ratio * pc) if ti_ratio else 0.0
+    kd = kp * td_ratio * pc
+    origin = f"Ziegler-Nichols {controller}, Kc = {kc:g}, Pc = {pc:g} s (AVR221 Table 2-1)"
+    return Gains(period, kp, ki, kd), origin
+
+
+def _output(output: dict[str, Any]) -> tuple[int, int, int | None]:
+    limits = []
+    for key, default in (("min", -INT16_MAX), ("max", INT16_MAX)):
+        value = _integer(output, key, f"output.{key}")
+        value = default if value is None else value
+        if not INT16_MIN <= value <= INT16_MAX:
+            raise ConfigError(f"output.{key}", f"must fit int16, {INT16_MIN}..{INT16_MAX} (got {value})")
+        limits.append(value)
+    low, high = limits
+    if low >= high:
+        raise ConfigError("output.min", f"must be below output.max (got min = {low}, max = {high})")
+    max_i_term = _integer(output, "max_i_term", "output.max_i_term")
+    if max_i_term is not None and max_i_term <= 0:
+        raise ConfigError(
+            "output.max_i_term", f"must be > 0 output units (got {max_i_term}); omit it for the default"
+        )
+    return low, high, max_i_term
+
+
+def _target(target: dict[str, Any]) -> tuple[str, int]:
+    mcu = target.get("mcu", "atmega328p")
+    if mcu not in KNOWN_MCUS:
+        raise ConfigError("target.mcu", f"unsupported MCU {mcu!r}; use one of {', '.join(KNOWN_MCUS)}")
+    f_cpu = _integer(target, "f_cpu", "target.f_cpu")
+    f_cpu = 16_000_000 if f_cpu is None else f_cpu
+    if not 0 < f_cpu <= KNOWN_MCUS[mcu]:
+        raise ConfigError("target.f_cpu", f"must be 1..{KNOWN_MCUS[mcu]} Hz for {mcu} (got {f_cpu})")
+    return mcu, f_cpu
+
+
+def parse(text: str, source: str) -> Config:
+    """Validate TOML ``text``; ``source`` is recorded for provenance and error messages."""
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        # tomllib's message already ends with "(at line L, column C)".
+        raise ConfigError("TOML syntax", str(error)) from None
+    _check_keys(document, "")
+    if "pid" not in document:
+        raise ConfigError("pid", "missing [pid] table with sample_period and gains")
+    gains, origin, fields = _gains(document["pid"])
+    low, high, max_i_term = _output(document.get("output", {}))
+    mcu, f_cpu = _target(document.get("target", {}))
+    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu)
+
+
+def load(path: Path | str) -> Config:
+    """Read and validate the configuration file at ``path``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(str(path), f"cannot read: {error.strerror}") from None
+    return parse(text, path.as_posix())

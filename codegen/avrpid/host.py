@@ -1,0 +1,121 @@
+"""The firmware's pid.c compiled for the host through cffi (API mode, out of line).
+
+The module is built from the unchanged firmware sources plus a generated
+pid_config.h; its macros reach Python through ``#define X ...`` in the cdef,
+so the C compiler, not this file, supplies their values.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from types import ModuleType
+from typing import Literal
+
+from . import cbuild
+from .model import PidParams
+from .paths import INCLUDE, LIBRARY_SOURCES
+
+Variant = Literal["plain", "ubsan"]
+
+_VARIANT_FLAGS: dict[str, tuple[list[str], list[str]]] = {
+    "plain": (["-O2"], []),
+    "ubsan": (["-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all"], ["-fsanitize=undefined"]),
+}
+
+_API_CDEF = """
+typedef struct {
+    int16_t p_factor;
+    int16_t i_factor;
+    int16_t d_factor;
+    int16_t output_min;
+    int16_t output_max;
+    int32_t max_i_term;
+} pid_params_t;
+typedef struct {
+    pid_params_t params;
+    int32_t integral;
+    int16_t last_measurement;
+    uint8_t has_last_measurement;
+} pid_state_t;
+
+void pid_init(pid_state_t *state, const pid_params_t *params);
+int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
+void pid_reset_integrator(pid_state_t *state);
+void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16_t *measurements,
+                       int16_t *outputs, size_t count);
+"""
+
+_SOURCE = """
+#include <stddef.h>
+#include "pid.h"
+#include "pid_config.h"
+
+/* Runs many steps per call from Python, so property tests are not bound by call overhead. */
+void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16_t *measurements,
+                       int16_t *outputs, size_t count)
+{
+    for (size_t i = 0; i < count; i++) {
+        outputs[i] = pid_step(state, setpoints[i], measurements[i]);
+    }
+}
+"""
+
+
+def _macro_names(*headers: Path) -> list[str]:
+    """Object-like macros the headers define, except include guards."""
+    names: list[str] = []
+    for path in headers:
+        for name in re.findall(r"^#define\s+([A-Z][A-Z0-9_]*)[ \t]+\S", path.read_text(), re.MULTILINE):
+            if name not in names and name != "PID_PARAMS_INIT":
+                names.append(name)
+    return names
+
+
+def build(config_header: Path, variant: Variant = "plain") -> ModuleType:
+    """The compiled controller for the configuration in ``config_header`` (a generated pid_config.h)."""
+    compile_args, link_args = _VARIANT_FLAGS[variant]
+    config_header = config_header.resolve()
+    pid_header = INCLUDE / "pid.h"
+    macros = "".join(f"#define {name} ...\n" for name in _macro_names(pid_header, config_header))
+    return cbuild.build(
+        f"_avrpid_host_{variant}",
+        _API_CDEF + macros,
+        _SOURCE,
+        sources=LIBRARY_SOURCES,
+        include_dirs=[INCLUDE, config_header.parent],
+        depends=[pid_header, config_header],
+        compile_args=compile_args,
+        link_args=link_args,
+    )
+
+
+class HostPid:
+    """One pid_state_t in a compiled module, with the model's interface."""
+
+    def __init__(self, module: ModuleType, params: PidParams) -> None:
+        self._ffi, self._lib = module.ffi, module.lib
+        self._state = self._ffi.new("pid_state_t *")
+        self._params = self._ffi.new("pid_params_t *", {
+            "p_factor": params.p_factor, "i_factor": params.i_factor, "d_factor": params.d_factor,
+            "output_min": params.output_min, "output_max": params.output_max,
+            "max_i_term": params.max_i_term,
+        })
+        self._lib.pid_init(self._state, self._params)
+
+    def step(self, setpoint: int, measurement: int) -> int:
+        return int(self._lib.pid_step(self._state, setpoint, measurement))
+
+    def steps(self, setpoints: list[int], measurements: list[int]) -> list[int]:
+        count = len(setpoints)
+        outputs = self._ffi.new("int16_t[]", count)
+        self._lib.avrpid_host_steps(self._state, self._ffi.new("int16_t[]", setpoints),
+                                    self._ffi.new("int16_t[]", measurements), outputs, count)
+        return list(outputs)
+
+    def reset_integrator(self) -> None:
+        self._lib.pid_reset_integrator(self._state)
+
+    @property
+    def integral(self) -> int:
+        return int(self._state.integral)

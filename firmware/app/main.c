@@ -1,0 +1,137 @@
+/**
+ * @file main.c
+ * @brief AVR221's demo application on ATmega328P, configured by pid_config.h.
+ *
+ * Timer0 (CTC) raises a sample flag every T. On each sample the main loop
+ * reads the setpoint from ADC0 and the measurement from ADC1, runs
+ * pid_step() and writes the output to OCR1A (10-bit fast PWM on OC1A, PB1).
+ */
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include <stdint.h>
+
+#include "pid.h"
+#include "pid_config.h"
+
+#if !defined(__AVR_ATmega328P__)
+#error "The demo app drives ATmega328P peripherals: set [target] mcu = \"atmega328p\" and run avrpid gen"
+#endif
+#if F_CPU != PID_F_CPU
+#error "F_CPU differs from the f_cpu pid_config.h was generated for: build with -DF_CPU=PID_F_CPU or regenerate"
+#endif
+#if PID_OUTPUT_MIN < 0 || PID_OUTPUT_MAX > 1023
+#error "The demo app writes the output to a 10-bit PWM: set [output] min >= 0 and max <= 1023 and run avrpid gen"
+#endif
+
+#if PID_DEMO_TIMER0_PRESCALER == 1
+#define TIMER0_CLOCK_SELECT (1 << CS00)
+#elif PID_DEMO_TIMER0_PRESCALER == 8
+#define TIMER0_CLOCK_SELECT (1 << CS01)
+#elif PID_DEMO_TIMER0_PRESCALER == 64
+#define TIMER0_CLOCK_SELECT ((1 << CS01) | (1 << CS00))
+#elif PID_DEMO_TIMER0_PRESCALER == 256
+#define TIMER0_CLOCK_SELECT (1 << CS02)
+#elif PID_DEMO_TIMER0_PRESCALER == 1024
+#define TIMER0_CLOCK_SELECT ((1 << CS02) | (1 << CS00))
+#else
+#error "PID_DEMO_TIMER0_PRESCALER must be 1, 8, 64, 256 or 1024: regenerate pid_config.h with avrpid gen"
+#endif
+
+enum { ADC_CHANNEL_SETPOINT = 0, ADC_CHANNEL_MEASUREMENT = 1 };
+
+/* Samples the timer has made due and the main loop has not served yet. */
+static volatile uint8_t samples_due;
+/* Samples that came due while an earlier one was still waiting: each is a missed deadline. */
+volatile uint16_t pid_demo_overruns;
+/* Last values, kept global so a debugger or simulator can watch the loop. */
+volatile int16_t pid_demo_setpoint;
+volatile int16_t pid_demo_measurement;
+volatile int16_t pid_demo_output;
+
+ISR(TIMER0_COMPA_vect)
+{
+    static uint16_t interrupts;
+
+    if (++interrupts >= PID_DEMO_INTERRUPTS_PER_SAMPLE) {
+        interrupts = 0;
+        if (samples_due != 0) {
+            pid_demo_overruns++;
+        } else {
+            samples_due = 1;
+        }
+    }
+}
+
+static void timer0_init(void)
+{
+    TCCR0A = (1 << WGM01); /* CTC, TOP = OCR0A */
+    OCR0A = PID_DEMO_TIMER0_COMPARE;
+    TIMSK0 = (1 << OCIE0A);
+    TCCR0B = TIMER0_CLOCK_SELECT;
+}
+
+static void pwm_init(void)
+{
+    DDRB |= (1 << DDB1);
+    /* Fast PWM, 10-bit (mode 7), non-inverting on OC1A, no prescaler. */
+    TCCR1A = (1 << COM1A1) | (1 << WGM11) | (1 << WGM10);
+    TCCR1B = (1 << WGM12) | (1 << CS10);
+    OCR1A = (uint16_t)PID_OUTPUT_MIN;
+}
+
+static void adc_init(void)
+{
+    ADMUX = (1 << REFS0); /* AVcc reference */
+    /* The ADC clock must stay within 50-200 kHz for 10-bit accuracy: pick the smallest fitting divider. */
+#if F_CPU / 2 <= 200000UL
+    ADCSRA = (1 << ADEN) | (1 << ADPS0);
+#elif F_CPU / 8 <= 200000UL
+    ADCSRA = (1 << ADEN) | (1 << ADPS1) | (1 << ADPS0);
+#elif F_CPU / 32 <= 200000UL
+    ADCSRA = (1 << ADEN) | (1 << ADPS2) | (1 << ADPS0);
+#else
+    ADCSRA = (1 << ADEN) | (1 << ADPS2) | (1 << ADPS1) | (1 << ADPS0);
+#endif
+}
+
+static int16_t adc_read(uint8_t channel)
+{
+    ADMUX = (uint8_t)((1 << REFS0) | channel);
+    ADCSRA |= (1 << ADSC);
+    while (ADCSRA & (1 << ADSC)) {
+    }
+    return (int16_t)ADC;
+}
+
+int main(void)
+{
+    static const pid_params_t params = PID_PARAMS_INIT;
+    pid_state_t controller;
+
+    pid_init(&controller, &params);
+    timer0_init();
+    pwm_init();
+    adc_init();
+    set_sleep_mode(SLEEP_MODE_IDLE);
+    sei();
+
+    for (;;) {
+        cli();
+        if (samples_due == 0) {
+            /* sei takes effect after the next instruction, so no interrupt slips in before sleep. */
+            sleep_enable();
+            sei();
+            sleep_cpu();
+            sleep_disable();
+            continue;
+        }
+        samples_due = 0;
+        sei();
+
+        pid_demo_setpoint = adc_read(ADC_CHANNEL_SETPOINT);
+        pid_demo_measurement = adc_read(ADC_CHANNEL_MEASUREMENT);
+        pid_demo_output = pid_step(&controller, pid_demo_setpoint, pid_demo_measurement);
+        OCR1A = (uint16_t)pid_demo_output;
+    }
+}
