@@ -13,7 +13,7 @@ from dataclasses import dataclass
 SCALING_SHIFT = 7
 SCALING_FACTOR = 1 << SCALING_SHIFT
 FACTOR_MAX = 32767
-MAX_I_TERM_LIMIT = 1 << 30
+MAX_I_TERM_LIMIT = 1 << 28
 
 
 def clamp(value: int, low: int, high: int) -> int:

@@ -36,12 +36,12 @@ extern "C" {
 #define PID_FACTOR_MAX INT16_MAX
 
 /**
- * Largest accepted integral limit (in 1/128 output units). Any larger
- * ::pid_params_t::max_i_term is lowered to this by pid_init(). The bound
- * leaves 2^30 of int32 headroom, which is what makes the saturating sums in
- * pid_step() exact (see there).
+ * Largest accepted integral limit, in 1/128 output units (2^28, that is
+ * 2^21 output units, far beyond any int16 output). Any larger
+ * ::pid_params_t::max_i_term is lowered to this by pid_init(). The bound is
+ * what lets pid_step() work in int32 without saturating arithmetic.
  */
-#define PID_MAX_I_TERM_LIMIT 0x40000000L
+#define PID_MAX_I_TERM_LIMIT 0x10000000L
 
 /** Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`. */
 typedef struct {
@@ -91,13 +91,15 @@ void pid_init(pid_state_t *state, const pid_params_t *params);
  * The integral is updated before the output is formed, as in AVR221.
  *
  * **Scaling and overflow.** Inputs are int16 counts; factors are Q8.7 gains
- * (value/128). e and Δy span ±65535, so each product is below 2^31 and is
- * formed exactly in int32. The three terms are summed with saturation at the
- * int32 limits; because |integral| <= 2^30 and the output needs at most
- * 2^23 of the sum, saturation never changes the result, so the output equals
- * the exact-integer formula above for every int16 input and every parameter
- * set. The final division by 128 is a rounding shift (round half up), not a
- * truncating `/`. No intermediate ever overflows, on 16-bit or 32-bit `int`.
+ * (value/128). e and Δy span ±65535, one bit more than int16, so each is
+ * split as 2·half + odd and multiplied 16×16→32 (|factor·half| < 2^30).
+ * When |P·e + D·Δy| reaches about 2^30, no integral (|integral| <= 2^28) can
+ * bring the sum back into the output range, so the step returns the limit by
+ * sign; likewise the integral saturates by sign when |i_factor·e| is that
+ * large. Every other sum stays below 2^31. The output therefore equals the
+ * exact-integer formula above for every int16 input and every parameter set,
+ * and no intermediate overflows, with 16-bit or 32-bit `int`. The division
+ * by 128 is a rounding shift (round half up), never a truncating `/`.
  *
  * @param state       Initialised controller state.
  * @param setpoint    Desired value, in measurement counts.

@@ -1,0 +1,149 @@
+"""Build AVR ELF files with avr-gcc and read sizes and symbols back with binutils."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import toolchain
+from .paths import BUILD, FIRMWARE, INCLUDE, LIBRARY_SOURCES
+
+AVR_FLAGS = (
+    "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+    "-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections",
+)
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class Target:
+    mcu: str
+    optimisation: str  # an avr-gcc -O flag, e.g. "-Os"
+    f_cpu: int = 16_000_000
+
+    @property
+    def label(self) -> str:
+        return f"{self.mcu} {self.optimisation}"
+
+    @property
+    def slug(self) -> str:
+        return f"{self.mcu}{self.optimisation.replace('-', '_')}"
+
+
+#: The builds every report covers: AVR221's reference part at both flags, and a part without MUL.
+REPORT_TARGETS = (
+    Target("atmega328p", "-Os"),
+    Target("atmega328p", "-O2"),
+    Target("attiny85", "-Os"),
+)
+
+
+def _run(command: Sequence[str]) -> str:
+    toolchain.require()
+    result = subprocess.run(command, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise BuildError(f"{' '.join(command)}\n{result.stderr.strip()}")
+    return result.stdout
+
+
+def compile_elf(sources: Sequence[Path], output: Path, target: Target,
+                include_dirs: Sequence[Path] = ()) -> Path:
+    output.parent.mkdir(parents=True, exist_ok=True)
+    _run([
+        "avr-gcc", f"-mmcu={target.mcu}", f"-DF_CPU={target.f_cpu}UL", target.optimisation, *AVR_FLAGS,
+        *(f"-I{path}" for path in (INCLUDE, *include_dirs)),
+        *map(str, sources), "-o", str(output),
+    ])
+    return output
+
+
+def demo_app(config_header: Path, target: Target) -> Path:
+    """The demo application (firmware/app) built against ``config_header``."""
+    return compile_elf([*LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c"))],
+                       BUILD / "app" / f"avrpid_demo_{target.slug}.elf", target, [config_header.parent])
+
+
+def vector_runner(target: Target) -> Path:
+    """The simavr test harness (firmware/harness) for ``target``."""
+    return compile_elf([*LIBRARY_SOURCES, FIRMWARE / "harness" / "vector_runner.c"],
+                       BUILD / "harness" / f"vector_runner_{target.slug}.elf", target)
+
+
+@dataclass(frozen=True)
+class Symbol:
+    address: int  # flash byte address, or data address with avr-gcc's 0x800000 offset removed
+    size: int  # 0 where the object file gave none
+
+
+def symbols(elf: Path) -> dict[str, Symbol]:
+    table: dict[str, Symbol] = {}
+    for line in _run(["avr-nm", "-S", str(elf)]).splitlines():
+        fields = line.split()
+        if len(fields) in (3, 4):
+            address = int(fields[0], 16)
+            size = int(fields[1], 16) if len(fields) == 4 else 0
+            table[fields[-1]] = Symbol(address - 0x800000 if address >= 0x800000 else address, size)
+    return table
+
+
+@dataclass(frozen=True)
+class SectionSizes:
+    text: int
+    data: int
+    bss: int
+
+    @property
+    def flash(self) -> int:
+        return self.text + self.data
+
+    @property
+    def ram(self) -> int:
+        return self.data + self.bss
+
+
+def section_sizes(elf: Path) -> SectionSizes:
+    """avr-size's Berkeley totals."""
+    line = _run(["avr-size", "-B", str(elf)]).splitlines()[1]
+    text, data, bss = (int(field) for field in line.split()[:3])
+    return SectionSizes(text, data, bss)
+
+
+_LABEL = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
+_CALL = re.compile(r"\b(?:r?call|r?jmp)\s+[^;]*;\s*0x[0-9a-f]+ <([^>+]+)>")
+
+
+def function_closure(elf: Path, root: str) -> dict[str, int]:
+    """``root`` and every function it calls or jumps to, transitively, with their byte sizes.
+
+    Sizes come from the disassembly (label to next label), because libgcc's
+    assembly helpers carry no symbol sizes.
+    """
+    listing = _run(["avr-objdump", "-d", str(elf)]).splitlines()
+    starts: list[tuple[int, str]] = []
+    callees: dict[str, set[str]] = {}
+    current = None
+    for line in listing:
+        label = _LABEL.match(line)
+        if label:
+            current = label.group(2)
+            starts.append((int(label.group(1), 16), current))
+            callees.setdefault(current, set())
+        elif current and (call := _CALL.search(line)):
+            callees[current].add(call.group(1))
+    sizes = {name: following - address
+             for (address, name), (following, _) in zip(starts, starts[1:])}
+    closure: dict[str, int] = {}
+    pending = [root]
+    while pending:
+        name = pending.pop()
+        if name in closure or name not in sizes:
+            continue
+        closure[name] = sizes[name]
+        pending.extend(callees.get(name, ()) - {name})
+    return closure

@@ -1,0 +1,149 @@
+"""Run the controller on simulated AVR cores with libsimavr (cffi, API mode).
+
+The instruction loops live in simavr_driver.c; Python only moves batches of
+vectors in and out of the simulated RAM between runs.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+from . import avrbuild, cbuild, toolchain
+from .avrbuild import Target
+from .model import PidParams
+
+_HERE = Path(__file__).resolve().parent
+
+_CDEF = """
+typedef uint64_t avr_cycle_count_t;
+typedef struct avr_t {
+    avr_cycle_count_t cycle;
+    uint32_t pc;
+    uint8_t *data;
+    ...;
+} avr_t;
+typedef struct {
+    uint64_t calls;
+    uint64_t total;
+    uint64_t min;
+    uint64_t max;
+} avrpid_call_cycles_t;
+#define AVRPID_SIM_OK ...
+#define AVRPID_SIM_STOPPED ...
+#define AVRPID_SIM_TIMEOUT ...
+avr_t *avrpid_sim_load(const char *elf_path, const char *mcu, uint32_t frequency);
+int avrpid_sim_run_to(avr_t *avr, uint32_t address, uint64_t cycle_budget);
+int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t function_address,
+                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles);
+"""
+
+_PARAMS_LAYOUT = struct.Struct("<hhhhhi")  # pid_params_t on AVR: no padding, little endian
+_RUNNER_INIT, _RUNNER_STEP, _RUNNER_RESET_INTEGRATOR = 1, 0, 2
+_CYCLE_BUDGET_PER_BATCH = 10_000_000
+
+
+class SimulationError(RuntimeError):
+    pass
+
+
+def _module() -> ModuleType:
+    toolchain.require()
+    return cbuild.build(
+        "_avrpid_simavr",
+        _CDEF,
+        '#include "simavr_driver.h"',
+        sources=[_HERE / "simavr_driver.c"],
+        include_dirs=[_HERE],
+        depends=[_HERE / "simavr_driver.h"],
+        compile_args=["-O2", "-Wno-conversion"],  # simavr's own headers are not -Wconversion clean
+        libraries=["simavr"],
+    )
+
+
+@dataclass(frozen=True)
+class CallCycles:
+    """Exact cycles per call of pid_step, first instruction through ret."""
+
+    calls: int
+    minimum: int
+    maximum: int
+    total: int
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.calls if self.calls else 0.0
+
+
+class VectorRunner:
+    """firmware/harness/vector_runner.c on one simulated core."""
+
+    def __init__(self, target: Target) -> None:
+        module = _module()
+        self._ffi, self._lib = module.ffi, module.lib
+        self.target = target
+        elf = avrbuild.vector_runner(target)
+        self._symbols = {name: symbol.address for name, symbol in avrbuild.symbols(elf).items()}
+        self.batch = avrbuild.symbols(elf)["runner_outputs"].size // 2
+        self._avr = self._lib.avrpid_sim_load(str(elf).encode(), target.mcu.encode(), target.f_cpu)
+        if self._avr == self._ffi.NULL:
+            raise SimulationError(f"libsimavr could not load {elf} as {target.mcu}")
+        self._cycles = self._ffi.new("avrpid_call_cycles_t *")
+        # Let the C runtime initialise RAM before anything is written into it.
+        self._check(self._lib.avrpid_sim_run_to(self._avr, self._symbols["main"], _CYCLE_BUDGET_PER_BATCH),
+                    "reaching main")
+
+    def _check(self, status: int, doing: str) -> None:
+        if status != self._lib.AVRPID_SIM_OK:
+            why = "stopped" if status == self._lib.AVRPID_SIM_STOPPED else "ran out of cycles"
+            raise SimulationError(f"{self.target.label}: the simulated core {why} while {doing}")
+
+    def _write(self, address: int, data: bytes) -> None:
+        self._ffi.memmove(self._avr.data + address, data, len(data))
+
+    def _read(self, address: int, size: int) -> bytes:
+        return bytes(self._ffi.buffer(self._avr.data + address, size))
+
+    def _batch(self, command: int, samples: Sequence[tuple[int, int]]) -> list[int]:
+        count = len(samples)
+        self._write(self._symbols["runner_setpoints"], struct.pack(f"<{count}h", *(s for s, _ in samples)))
+        self._write(self._symbols["runner_measurements"], struct.pack(f"<{count}h", *(m for _, m in samples)))
+        self._write(self._symbols["runner_count"], bytes([count]))
+        self._write(self._symbols["runner_command"], bytes([command]))
+        self._write(self._symbols["runner_busy"], b"\x01")
+        self._check(self._lib.avrpid_sim_run_until_clear(
+            self._avr, self._symbols["runner_busy"], self._symbols["pid_step"],
+            _CYCLE_BUDGET_PER_BATCH, self._cycles), "running a batch")
+        return list(struct.unpack(f"<{count}h", self._read(self._symbols["runner_outputs"], 2 * count)))
+
+    def init(self, params: PidParams) -> None:
+        self._write(self._symbols["runner_params"], _PARAMS_LAYOUT.pack(
+            params.p_factor, params.i_factor, params.d_factor,
+            params.output_min, params.output_max, params.max_i_term))
+        self._batch(_RUNNER_INIT, [])
+
+    def reset_integrator(self) -> None:
+        self._batch(_RUNNER_RESET_INTEGRATOR, [])
+
+    def steps(self, samples: Iterable[tuple[int, int]]) -> list[int]:
+        """pid_step over (setpoint, measurement) pairs, continuing the current state."""
+        pending = list(samples)
+        outputs: list[int] = []
+        for start in range(0, len(pending), self.batch):
+            outputs += self._batch(_RUNNER_STEP, pending[start:start + self.batch])
+        return outputs
+
+    def run(self, params: PidParams, samples: Iterable[tuple[int, int]]) -> list[int]:
+        """Outputs of a freshly initialised controller, like avrpid.model.run."""
+        self.init(params)
+        return self.steps(samples)
+
+    def take_cycles(self) -> CallCycles:
+        """Cycle statistics of the pid_step calls since the last take, and restart counting."""
+        counts = self._cycles
+        taken = CallCycles(int(counts.calls), int(counts.min), int(counts.max), int(counts.total))
+        counts.calls = counts.min = counts.max = counts.total = 0
+        return taken

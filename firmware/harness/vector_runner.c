@@ -1,0 +1,46 @@
+/**
+ * @file vector_runner.c
+ * @brief Runs pid_step() over input vectors that a simulator writes into RAM.
+ *
+ * Not part of the library: this is the on-target half of the simavr tests and
+ * cycle reports (avrpid.simavr). The host fills the runner_* objects, sets
+ * runner_busy, and runs the simulated core until the firmware clears it.
+ * Each object is a separate symbol so the host finds it, and the batch size
+ * (from the size of runner_outputs), with avr-nm.
+ */
+#include <stdint.h>
+
+#include "pid.h"
+
+#define RUNNER_BATCH 32
+
+enum runner_command { RUNNER_STEP = 0, RUNNER_INIT = 1, RUNNER_RESET_INTEGRATOR = 2 };
+
+volatile uint8_t runner_busy;
+volatile uint8_t runner_command;
+volatile uint8_t runner_count;
+pid_params_t runner_params;
+int16_t runner_setpoints[RUNNER_BATCH];
+int16_t runner_measurements[RUNNER_BATCH];
+int16_t runner_outputs[RUNNER_BATCH];
+
+static pid_state_t controller;
+
+int main(void)
+{
+    for (;;) {
+        uint8_t i;
+
+        while (runner_busy == 0) {
+        }
+        if (runner_command == RUNNER_INIT) {
+            pid_init(&controller, &runner_params);
+        } else if (runner_command == RUNNER_RESET_INTEGRATOR) {
+            pid_reset_integrator(&controller);
+        }
+        for (i = 0; i < runner_count && i < RUNNER_BATCH; i++) {
+            runner_outputs[i] = pid_step(&controller, runner_setpoints[i], runner_measurements[i]);
+        }
+        runner_busy = 0;
+    }
+}
