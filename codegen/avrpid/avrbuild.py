@@ -115,6 +115,8 @@ def section_sizes(elf: Path) -> SectionSizes:
 
 
 _LABEL = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
+_INSTRUCTION = re.compile(r"^\s+[0-9a-f]+:\s+(?:[0-9a-f]{2} )+\s*([a-z]+)")
+_NO_FALL_THROUGH = {"ret", "reti", "rjmp", "jmp", "ijmp", "eijmp"}
 _CALL = re.compile(r"\b(?:r?call|r?jmp)\s+[^;]*;\s*0x[0-9a-f]+ <([^>+]+)>")
 
 
@@ -122,11 +124,13 @@ def function_closure(elf: Path, root: str) -> dict[str, int]:
     """``root`` and every function it calls or jumps to, transitively, with their byte sizes.
 
     Sizes come from the disassembly (label to next label), because libgcc's
-    assembly helpers carry no symbol sizes.
+    assembly helpers carry no symbol sizes; a label whose code runs on into the
+    next one pulls that one in too.
     """
     listing = _run(["avr-objdump", "-d", str(elf)]).splitlines()
     starts: list[tuple[int, str]] = []
     callees: dict[str, set[str]] = {}
+    last_mnemonic: dict[str, str] = {}
     current = None
     for line in listing:
         label = _LABEL.match(line)
@@ -134,8 +138,14 @@ def function_closure(elf: Path, root: str) -> dict[str, int]:
             current = label.group(2)
             starts.append((int(label.group(1), 16), current))
             callees.setdefault(current, set())
-        elif current and (call := _CALL.search(line)):
-            callees[current].add(call.group(1))
+        elif current and (instruction := _INSTRUCTION.match(line)):
+            last_mnemonic[current] = instruction.group(1)
+            if call := _CALL.search(line):
+                callees[current].add(call.group(1))
+    # libgcc helpers fall through into the next label (e.g. __mulsi3 into __mulsi3_helper).
+    for (_, name), (_, following) in zip(starts, starts[1:]):
+        if last_mnemonic.get(name) not in _NO_FALL_THROUGH:
+            callees[name].add(following)
     sizes = {name: following - address
              for (address, name), (following, _) in zip(starts, starts[1:])}
     closure: dict[str, int] = {}

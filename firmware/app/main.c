@@ -8,7 +8,6 @@
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <avr/sleep.h>
 #include <stdint.h>
 
 #include "pid.h"
@@ -113,17 +112,20 @@ int main(void)
     timer0_init();
     pwm_init();
     adc_init();
-    set_sleep_mode(SLEEP_MODE_IDLE);
     sei();
 
     for (;;) {
         cli();
         if (samples_due == 0) {
-            /* sei takes effect after the next instruction, so no interrupt slips in before sleep. */
-            sleep_enable();
+            /*
+             * Idle sleep (SM = 000) keeps Timer0 running. sei takes effect after the
+             * next instruction, so no interrupt slips in between it and sleep.
+             * SMCR is written whole because avr-libc's sleep macros fail -Wconversion.
+             */
+            SMCR = (1 << SE);
             sei();
-            sleep_cpu();
-            sleep_disable();
+            __asm__ __volatile__("sleep");
+            SMCR = 0;
             continue;
         }
         samples_due = 0;

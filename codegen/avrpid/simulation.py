@@ -1,0 +1,189 @@
+"""Closed-loop simulation: plants discretised exactly at T, a floating-point PID, and step metrics.
+
+Plants work in measurement counts: the controller output u (counts) drives
+the plant input, and the plant output y is rounded to the int16 measurement.
+Each plant is a linear state-space model discretised with zero-order hold
+(the controller output is constant between samples), so the sampled response
+is exact at every T, not an Euler approximation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+Matrix = list[list[float]]
+
+INT16_MIN, INT16_MAX = -32768, 32767
+
+
+def _multiply(a: Matrix, b: Matrix) -> Matrix:
+    return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))] for i in range(len(a))]
+
+
+def matrix_exponential(matrix: Matrix) -> Matrix:
+    """e^M by scaling and squaring with a Taylor series; ample for the 2x2 and 3x3 plants here."""
+    size = len(matrix)
+    norm = max(sum(abs(value) for value in row) for row in matrix)
+    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0 else 0
+    scaled = [[value / 2**squarings for value in row] for row in matrix]
+    result = [[float(i == j) for j in range(size)] for i in range(size)]
+    term = [row[:] for row in result]
+    for order in range(1, 20):
+        term = [[value / order for value in row] for row in _multiply(term, scaled)]
+        result = [[result[i][j] + term[i][j] for j in range(size)] for i in range(size)]
+    for _ in range(squarings):
+        result = _multiply(result, result)
+    return result
+
+
+@dataclass
+class LinearPlant:
+    """dx/dt = A x + B (u + load), y = C x, with u held for T and an optional input dead time."""
+
+    name: str
+    a: Matrix
+    b: list[float]
+    c: list[float]
+    sample_period: float
+    dead_time_samples: int = 0
+    state: list[float] = field(init=False)
+
+    def __post_init__(self) -> None:
+        size = len(self.a)
+        # ZOH: exp([[A, B], [0, 0]]·T) holds A_d in its top left block and B_d in its last column.
+        augmented = [[*(value * self.sample_period for value in self.a[i]), self.b[i] * self.sample_period]
+                     for i in range(size)] + [[0.0] * (size + 1)]
+        exponential = matrix_exponential(augmented)
+        self.a_discrete = [row[:size] for row in exponential[:size]]
+        self.b_discrete = [row[size] for row in exponential[:size]]
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = [0.0] * len(self.a)
+        self._pipeline: deque[float] = deque([0.0] * self.dead_time_samples)
+
+    @property
+    def output(self) -> float:
+        return sum(gain * value for gain, value in zip(self.c, self.state))
+
+    def step(self, plant_input: float) -> float:
+        """Apply ``plant_input`` for one sample period; return the output at the next sample."""
+        self._pipeline.append(plant_input)
+        applied = self._pipeline.popleft()
+        self.state = [sum(a * x for a, x in zip(row, self.state)) + b * applied
+                      for row, b in zip(self.a_discrete, self.b_discrete)]
+        return self.output
+
+
+def first_order(gain: float, time_constant: float, sample_period: float, dead_time: float = 0.0) -> LinearPlant:
+    """K / (τs + 1), optionally with an input dead time (a whole number of samples)."""
+    samples = round(dead_time / sample_period)
+    if not math.isclose(samples * sample_period, dead_time, abs_tol=1e-12):
+        raise ValueError(f"dead time {dead_time} s is not a whole number of {sample_period} s samples")
+    name = "first-order plus dead time" if samples else "first-order lag"
+    return LinearPlant(name, [[-1 / time_constant]], [gain / time_constant], [1.0], sample_period, samples)
+
+
+def second_order(gain: float, natural_frequency: float, damping: float, sample_period: float) -> LinearPlant:
+    """K·ω² / (s² + 2ζωs + ω²) in controllable canonical form."""
+    omega = natural_frequency
+    return LinearPlant("second-order", [[0.0, 1.0], [-omega**2, -2 * damping * omega]],
+                       [0.0, gain * omega**2], [1.0, 0.0], sample_period)
+
+
+def integrator(gain: float, sample_period: float) -> LinearPlant:
+    """K / s."""
+    return LinearPlant("integrator", [[0.0]], [gain], [1.0], sample_period)
+
+
+@dataclass
+class FloatPid:
+    """The ideal controller AVR221 approximates, with the same structure as pid.c, in floating point."""
+
+    kp: float
+    ki: float
+    kd: float
+    sample_period: float
+    output_min: float
+    output_max: float
+    max_i_term: float  # output units
+    integral: float = 0.0
+    last_measurement: float | None = None
+
+    def step(self, setpoint: float, measurement: float) -> float:
+        error = setpoint - measurement
+        fall = 0.0 if self.last_measurement is None else self.last_measurement - measurement
+        self.last_measurement = measurement
+        self.integral = max(-self.max_i_term, min(self.max_i_term,
+                                                   self.integral + self.ki * self.sample_period * error))
+        output = self.kp * error + self.integral + self.kd * fall / self.sample_period
+        return max(self.output_min, min(self.output_max, output))
+
+
+Controller = Callable[[int, int], float]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    sample_period: float
+    setpoints: list[float]
+    outputs: list[float]  # plant output y(n), before rounding
+    controls: list[float]  # controller output u(n)
+
+    def metrics(self, start: int = 0, end: int | None = None) -> StepMetrics:
+        return step_metrics(self, start, end)
+
+
+def measurement_of(plant_output: float) -> int:
+    """What an int16 ADC reading of the plant output would be."""
+    return max(INT16_MIN, min(INT16_MAX, round(plant_output)))
+
+
+def closed_loop(controller: Controller, plant: LinearPlant, setpoints: Sequence[float],
+                load: Sequence[float] | None = None, quantise: bool = True) -> Trajectory:
+    """Run ``controller(setpoint, measurement)`` against ``plant`` for len(setpoints) samples.
+
+    With ``quantise`` the controller sees integer counts (as the firmware does);
+    without it, the exact plant output (for the ideal floating-point loop).
+    """
+    plant.reset()
+    outputs, controls = [], []
+    for index, setpoint in enumerate(setpoints):
+        output = plant.output
+        measured = measurement_of(output) if quantise else output
+        target = round(setpoint) if quantise else setpoint
+        control = controller(target, measured)
+        outputs.append(output)
+        controls.append(control)
+        plant.step(control + (load[index] if load is not None else 0.0))
+    return Trajectory(plant.sample_period, list(setpoints), outputs, controls)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    overshoot: float  # fraction of the step size beyond the final setpoint
+    settling_time: float  # seconds until y stays within 2 % of the step around the setpoint
+    steady_state_error: float  # |setpoint − y| averaged over the last 10 % of the window
+    iae: float  # Σ|setpoint − y|·T over the window
+
+
+def step_metrics(trajectory: Trajectory, start: int = 0, end: int | None = None) -> StepMetrics:
+    """Metrics of the step that the setpoint takes at sample ``start``, up to sample ``end``."""
+    end = len(trajectory.outputs) if end is None else end
+    outputs = trajectory.outputs[start:end]
+    setpoints = trajectory.setpoints[start:end]
+    final = setpoints[-1]
+    initial = trajectory.outputs[start]
+    size = final - initial
+    direction = 1.0 if size >= 0 else -1.0
+    overshoot = max(0.0, max(direction * (y - final) for y in outputs)) / abs(size) if size else 0.0
+    band = 0.02 * abs(size)
+    outside = [index for index, y in enumerate(outputs) if abs(y - final) > band]
+    settling = (outside[-1] + 1 if outside else 0) * trajectory.sample_period
+    tail = max(1, len(outputs) // 10)
+    steady = sum(abs(s - y) for s, y in zip(setpoints[-tail:], outputs[-tail:])) / tail
+    iae = sum(abs(s - y) for s, y in zip(setpoints, outputs)) * trajectory.sample_period
+    return StepMetrics(overshoot, settling, steady, iae)

@@ -1,0 +1,152 @@
+"""pid.c on the host (plain and UBSan) against avrpid.model, and AVR221's defects, each fixed."""
+
+from __future__ import annotations
+
+import random
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from conftest import PROFILE, HostBuild, random_steps
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from avrpid import host, model, vectors
+from avrpid.model import MAX_I_TERM_LIMIT, PidParams
+
+INT16 = st.integers(-32768, 32767)
+FACTOR = st.one_of(st.sampled_from([0, 1, 127, 128, 32767]), st.integers(0, 32767))
+# Beyond the accepted ranges too: pid_init must normalise these, identically to the model.
+ANY_FACTOR = st.one_of(FACTOR, st.integers(-32768, -1))
+ANY_I_LIMIT = st.one_of(st.sampled_from([0, 1, 128 * 32767, MAX_I_TERM_LIMIT]),
+                        st.integers(-(2**31), 2**31 - 1))
+
+STEPS_PER_EXAMPLE = 256
+BULK_EXAMPLES = {"full": 400, "quick": 40}[PROFILE]
+SHRINKING_EXAMPLES = {"full": 300, "quick": 50}[PROFILE]
+
+
+@st.composite
+def params(draw: st.DrawFn, factor: st.SearchStrategy[int] = ANY_FACTOR) -> PidParams:
+    low, high = sorted((draw(INT16), draw(INT16)))
+    if draw(st.booleans()):
+        low, high = high, low  # max below min must be normalised as well
+    return PidParams(draw(factor), draw(factor), draw(factor), low, high, draw(ANY_I_LIMIT))
+
+
+def host_outputs(build: HostBuild, parameters: PidParams, samples: list[tuple[int, int]]) -> list[int]:
+    controller = host.HostPid(build.module, parameters)
+    return controller.steps([s for s, _ in samples], [m for _, m in samples])
+
+
+@settings(max_examples=BULK_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(parameters=params(), seed=st.integers(0, 2**32 - 1))
+def test_bulk_random_steps_equal_the_model(host_build: HostBuild, parameters: PidParams, seed: int) -> None:
+    samples = vectors.random_samples(seed, STEPS_PER_EXAMPLE)
+    assert host_outputs(host_build, parameters, samples) == model.run(parameters, samples)
+    random_steps[host_build.name] += len(samples)
+
+
+@settings(max_examples=SHRINKING_EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(parameters=params(), samples=st.lists(st.tuples(INT16, INT16), min_size=1, max_size=40))
+def test_any_sequence_equals_the_model(host_build: HostBuild, parameters: PidParams,
+                                       samples: list[tuple[int, int]]) -> None:
+    assert host_outputs(host_build, parameters, samples) == model.run(parameters, samples)
+
+
+@pytest.mark.parametrize("gain_set", vectors.GAIN_SETS, ids=lambda gain_set: gain_set.name)
+def test_corners_equal_the_model(host_build: HostBuild, gain_set: vectors.GainSet) -> None:
+    samples = vectors.corner_samples()
+    assert host_outputs(host_build, gain_set.params, samples) == model.run(gain_set.params, samples)
+
+
+def test_long_saturation_holds_the_integral_at_its_limit(host_build: HostBuild) -> None:
+    parameters = PidParams(32767, 32767, 32767, -32768, 32767, MAX_I_TERM_LIMIT)
+    controller = host.HostPid(host_build.module, parameters)
+    assert set(controller.steps([32767] * 5000, [-32768] * 5000)) == {32767}
+    assert controller.integral == MAX_I_TERM_LIMIT
+    assert set(controller.steps([-32768] * 5000, [32767] * 5000)) == {-32768}
+    assert controller.integral == -MAX_I_TERM_LIMIT
+
+
+def test_reset_integrator_keeps_the_derivative_history(host_build: HostBuild) -> None:
+    parameters = PidParams(0, 100, 128, -32767, 32767, 128 * 32767)
+    controller = host.HostPid(host_build.module, parameters)
+    reference = model.Pid(parameters)
+    for setpoint, measurement in [(1000, 0), (1000, 10), (1000, 30)]:
+        assert controller.step(setpoint, measurement) == reference.step(setpoint, measurement)
+    controller.reset_integrator()
+    reference.reset_integrator()
+    assert controller.integral == 0
+    # The integral restarts from 100·960 = 96000; D adds 128·(30 − 40) = −1280, so the derivative
+    # still sees y(n−1) = 30: (96000 − 1280 + 64) >> 7 = floor(740.5) = 740.
+    assert controller.step(1000, 40) == reference.step(1000, 40) == 740
+
+
+FULL = (-32767, 32767, 128 * 32767)
+
+
+# Each AVR221 defect from shared/ANCHORS.md, with the value worked out by hand from the
+# spec u = clamp(floor((P·e + integral + D·Δy + 64) / 128)).
+@pytest.mark.parametrize(("defect", "parameters", "samples", "expected"), [
+    # 1: e = 30000 − (−30000) = 60000, not int16's wrapped −5536. P = 1: (60000 + 64) >> 7 = 469.
+    ("error does not wrap", (1, 0, 0, *FULL), [(30000, -30000)], [469]),
+    # 2: D = 64, y 0 -> 1300: 64·(−1300) = −83200 -> −650, not 16-bit int's wrapped 17664 / 128.
+    ("D product does not wrap", (0, 0, 64, *FULL), [(0, 0), (0, 1300)], [0, -650]),
+    # 3: P = 1 with e = 16383 and 16384 gives 128 and 128, not AVR221's jump from 127 to 255.
+    ("P clamp is continuous", (1, 0, 0, *FULL), [(16383, 0), (16384, 0)], [128, 128]),
+    # 4: I = 0 must not integrate: the output stays P·e with P = 0, that is 0, for ever.
+    ("I factor 0 never integrates", (0, 0, 0, *FULL), [(32767, -32768)] * 3000, [0] * 3000),
+    # 7: D = 128 and a first measurement of 100: no kick, the output is 0 (AVR221: −100).
+    ("no derivative kick on the first sample", (0, 0, 128, *FULL), [(100, 100), (100, 100)], [0, 0]),
+    # 8: P = 1: e = 64 is 0.5 -> 1, e = 63 -> 0, e = −64 is −0.5 -> 0, e = −65 -> −1.
+    ("rounds to nearest", (1, 0, 0, *FULL), [(64, 0), (63, 0), (-64, 0), (-65, 0)], [1, 0, 0, -1]),
+    # 6: negative factors are treated as 0 rather than dividing by zero or flipping the clamps.
+    ("negative factors are zero", (-1, -1, -1, *FULL), [(1000, 0), (1000, 500)], [0, 0]),
+    # 6: factor 32767 (AVR221 overflowed Factor + 1): 32767·1000 + 32767·1000 (integral) = 65534000 -> clamp.
+    ("maximum factor", (32767, 32767, 0, *FULL), [(1000, 0)], [32767]),
+])
+def test_avr221_defect_is_fixed(host_build: HostBuild, defect: str, parameters: tuple[int, ...],
+                                samples: list[tuple[int, int]], expected: list[int]) -> None:
+    params_ = PidParams(*parameters)
+    assert host_outputs(host_build, params_, samples) == expected
+    assert model.run(params_, samples) == expected
+
+
+def test_windup_is_bounded_by_the_output_range(host_build: HostBuild) -> None:
+    # Defect 5: with I = 128 AVR221's sum could reach 254x the output range. Here the integral is
+    # capped at max_i_term = 128·32767, one full output range, however long the error lasts.
+    controller = host.HostPid(host_build.module, PidParams(0, 128, 0, *FULL))
+    controller.steps([32767] * 2000, [0] * 2000)
+    assert controller.integral == 128 * 32767
+    # The error reverses: after exactly one step the output has left the positive limit.
+    assert controller.step(0, 32767) < 32767
+
+
+def test_ubsan_build_really_traps_signed_overflow() -> None:
+    """The UBSan variant proves something only if undefined behaviour would abort it."""
+    program = textwrap.dedent("""
+        from avrpid import cbuild
+        module = cbuild.build("_avrpid_overflow_probe", "int32_t add(int32_t a, int32_t b);",
+                              "#include <stdint.h>\\nint32_t add(int32_t a, int32_t b) { return a + b; }",
+                              compile_args=["-O1", "-fsanitize=undefined", "-fno-sanitize-recover=all"],
+                              link_args=["-fsanitize=undefined"])
+        print(module.lib.add(1, 2))
+        module.lib.add(2**31 - 1, 1)
+        print("not trapped")
+    """)
+    result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, check=False)
+    assert result.stdout.splitlines()[:1] == ["3"]
+    assert result.returncode != 0 and "not trapped" not in result.stdout
+    assert "signed integer overflow" in result.stderr
+
+
+def test_random_parameters_cover_the_accepted_range() -> None:
+    # The simavr tests draw parameters this way; make sure the extremes really occur.
+    generator = random.Random(7)
+    drawn = [vectors.random_params(generator) for _ in range(2000)]
+    assert any(p.p_factor == 32767 for p in drawn) and any(p.i_factor == 0 for p in drawn)
+    assert any(p.max_i_term == MAX_I_TERM_LIMIT for p in drawn)
+    assert any(p.output_min == -32768 and p.output_max == 32767 for p in drawn)

@@ -1,0 +1,108 @@
+"""Developer and user tasks for avrpid: `invoke --list` shows them, `invoke --help TASK` explains one."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from invoke import Context, Exit, task
+
+from avrpid import avrbuild, cli, config, reports, toolchain
+from avrpid.paths import BUILD, DEFAULT_CONFIG, REPO
+
+DEFAULT_HEADER = BUILD / "pid_config.h"
+
+
+def _relative(path: Path) -> str:
+    try:
+        return path.resolve().relative_to(REPO).as_posix()
+    except ValueError:
+        return str(path)
+
+
+@task
+def setup(c: Context) -> None:
+    """Install the Debian AVR toolchain (gcc-avr avr-libc binutils-avr simavr libsimavr-dev) if any is missing."""
+    missing = toolchain.missing_packages()
+    if not missing:
+        print("AVR toolchain: complete")
+        return
+    if os.geteuid() != 0:
+        raise Exit(f"avrpid: missing {' '.join(missing)}; as root, run: {toolchain.APT_COMMAND}", code=2)
+    environment = {"DEBIAN_FRONTEND": "noninteractive"}
+    c.run("apt-get update -qq", env=environment)
+    c.run(f"apt-get install -y -qq {' '.join(toolchain.PACKAGES)}", env=environment)
+    still_missing = toolchain.missing_packages()
+    if still_missing:
+        raise Exit(f"avrpid: apt-get finished but {' '.join(still_missing)} is still missing", code=1)
+
+
+@task
+def check_toolchain(c: Context) -> None:
+    """Fail with the install command unless the AVR toolchain and libsimavr are present."""
+    try:
+        toolchain.require()
+    except toolchain.ToolchainMissing as error:
+        raise Exit(f"avrpid: {error}", code=2) from None
+
+
+@task
+def gen(c: Context, config_file: str = _relative(DEFAULT_CONFIG), output: str = _relative(DEFAULT_HEADER)) -> None:
+    """Generate pid_config.h from a TOML configuration (default: the shipped example)."""
+    status = cli.main(["gen", config_file, "-o", output])
+    if status:
+        raise Exit(code=status)
+
+
+def _demo(config_file: str, optimisation: str) -> Path:
+    gen(Context(), config_file, _relative(DEFAULT_HEADER))
+    parsed = config.load(config_file)
+    target = avrbuild.Target(parsed.mcu, optimisation, parsed.f_cpu)
+    try:
+        return avrbuild.demo_app(DEFAULT_HEADER, target)
+    except avrbuild.BuildError as error:
+        raise Exit(f"avrpid: demo build failed:\n{error}", code=1) from None
+
+
+@task(pre=[check_toolchain])
+def size(c: Context, config_file: str = _relative(DEFAULT_CONFIG)) -> None:
+    """Print avr-size of the demo firmware and the bytes of pid_step with the libgcc helpers it calls."""
+    _, text = reports.size_report(_demo(config_file, "-Os"))
+    print(text)
+
+
+@task(pre=[check_toolchain])
+def cycles(c: Context, check: bool = False) -> None:
+    """Print exact simavr cycles per pid_step call (ATmega328P -Os/-O2, ATtiny85 -Os), also as JSON.
+
+    With --check, fail unless every build is bit-exact and no slower than AVR221 at the same flags.
+    """
+    rows, text = reports.cycle_report()
+    print(text)
+    if check:
+        failures = [f"{row.target}: max {row.maximum} > AVR221's {reports.AVR221[row.target].cycles_max}"
+                    for row in rows if row.maximum > reports.AVR221[row.target].cycles_max]
+        failures += [f"{row.target}: outputs differ from avrpid.model" for row in rows if not row.bit_exact]
+        if failures:
+            raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
+        print("cycle check: every build bit-exact and within AVR221's worst case")
+
+
+@task(pre=[check_toolchain])
+def build(c: Context, config_file: str = _relative(DEFAULT_CONFIG), optimisation: str = "-Os") -> None:
+    """Generate the header from CONFIG_FILE, build the demo firmware for its MCU, and print size and cycles."""
+    elf = _demo(config_file, optimisation)
+    print(f"built {_relative(elf)}")
+    _, size_text = reports.size_report(elf)
+    print(size_text)
+    cycles(c)
+
+
+@task(pre=[check_toolchain])
+def test(c: Context, quick: bool = False, pytest_args: str = "") -> None:
+    """Run the whole test suite (host, UBSan, simavr, closed loop). --quick runs fewer random examples."""
+    environment = {"AVRPID_TEST_PROFILE": "quick" if quick else "full"}
+    result = c.run(f"{sys.executable} -m pytest {pytest_args}", env=environment, warn=True, pty=False)
+    if result.exited:
+        raise Exit(f"avrpid: tests failed (pytest exit {result.exited})", code=result.exited)
