@@ -99,7 +99,15 @@ def build(c: Context, config_file: str = _relative(DEFAULT_CONFIG), optimisation
     cycles(c)
 
 
-@task(pre=[check_toolchain])
+@task
+def lint(c: Context) -> None:
+    """Check the Python sources with ruff (configured in pyproject.toml)."""
+    result = c.run(f"{sys.executable} -m ruff check --quiet .", warn=True, pty=False)
+    if result.exited:
+        raise Exit("avrpid: ruff found problems (see above)", code=1)
+
+
+@task(pre=[check_toolchain, lint])
 def test(c: Context, quick: bool = False, pytest_args: str = "") -> None:
     """Run the whole test suite (host, UBSan, simavr, closed loop). --quick runs fewer random examples."""
     environment = {"AVRPID_TEST_PROFILE": "quick" if quick else "full"}

@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import pytest
-from conftest import HostBuild
 
 from avrpid import config, factors, host, model
 from avrpid import simulation as sim
+from conftest import HostBuild
 
 STEP = 400.0  # counts: the setpoint step from 0
 

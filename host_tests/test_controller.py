@@ -8,12 +8,12 @@ import sys
 import textwrap
 
 import pytest
-from conftest import PROFILE, HostBuild, random_steps
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from avrpid import host, model, vectors
 from avrpid.model import MAX_I_TERM_LIMIT, PidParams
+from conftest import PROFILE, HostBuild, random_steps
 
 INT16 = st.integers(-32768, 32767)
 FACTOR = st.one_of(st.sampled_from([0, 1, 127, 128, 32767]), st.integers(0, 32767))

@@ -6,6 +6,7 @@ import re
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 from . import toolchain
@@ -143,11 +144,11 @@ def function_closure(elf: Path, root: str) -> dict[str, int]:
             if call := _CALL.search(line):
                 callees[current].add(call.group(1))
     # libgcc helpers fall through into the next label (e.g. __mulsi3 into __mulsi3_helper).
-    for (_, name), (_, following) in zip(starts, starts[1:]):
+    for (_, name), (_, following) in pairwise(starts):
         if last_mnemonic.get(name) not in _NO_FALL_THROUGH:
             callees[name].add(following)
     sizes = {name: following - address
-             for (address, name), (following, _) in zip(starts, starts[1:])}
+             for (address, name), (following, _) in pairwise(starts)}
     closure: dict[str, int] = {}
     pending = [root]
     while pending:

@@ -33,10 +33,8 @@ typedef struct {
     int32_t max_i_term;
 } pid_params_t;
 typedef struct {
-    pid_params_t params;
     int32_t integral;
-    int16_t last_measurement;
-    uint8_t has_last_measurement;
+    ...;
 } pid_state_t;
 
 void pid_init(pid_state_t *state, const pid_params_t *params);

@@ -53,10 +53,17 @@ typedef struct {
     int32_t max_i_term;  /**< Limit of |integral|, 1/128 output units, 0..PID_MAX_I_TERM_LIMIT. */
 } pid_params_t;
 
-/** Controller state. Treat as opaque; it holds a normalised copy of the parameters. */
+/**
+ * Controller state. Treat as opaque: it holds a normalised copy of the
+ * parameters and limits derived from them once, in pid_init(), so that
+ * pid_step() does not recompute them every sample.
+ */
 typedef struct {
     pid_params_t params;           /**< Parameters as normalised by pid_init(). */
     int32_t integral;              /**< Σ i_factor·e(k), clamped to ±max_i_term. */
+    int32_t integral_min;          /**< −max_i_term. */
+    int32_t total_below_min;       /**< Sums below this round under output_min: 128·output_min − 64. */
+    int32_t total_above_max;       /**< Sums at or above this round over output_max: 128·output_max + 64. */
     int16_t last_measurement;      /**< y(n−1), valid when has_last_measurement is 1. */
     uint8_t has_last_measurement;  /**< 0 until the first pid_step() after pid_init(). */
 } pid_state_t;

@@ -12,14 +12,36 @@
 typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 ? 1 : -1];
 
 /*
- * value within [−2^29, 2^29), decided on the top byte alone: the top byte of
- * such a value, read as signed, is −32..31, so adding 32 leaves 0..63.
+ * Stops gcc from carrying values loaded before this point past it. Without it,
+ * avr-gcc keeps the 32-bit integral limits live through the P and D
+ * multiplies and spills them to the stack. It changes no result.
  */
+#if defined(__GNUC__)
+#define PID_COMPILER_BARRIER() __asm__ __volatile__("" ::: "memory")
+#else
+#define PID_COMPILER_BARRIER() ((void)0)
+#endif
+
+/* Top byte of a two's complement int32: its sign and the seven bits below. */
+static uint8_t top_byte(uint32_t value)
+{
+    return (uint8_t)(value >> 24);
+}
+
+/* value within [−2^29, 2^29): its top byte, read as signed, is −32..31, so adding 32 leaves 0..63. */
 static uint8_t within_2_29(int32_t value)
 {
-    uint8_t top = (uint8_t)((uint32_t)value >> 24);
+    return (uint8_t)((uint8_t)(top_byte((uint32_t)value) + 0x20u) < 0x40u);
+}
 
-    return (uint8_t)((uint8_t)(top + 0x20u) < 0x40u);
+/*
+ * factor·value for factor 0..32767 and |value| <= 65535: below 2^31, so exact.
+ * The zero-extended factor lets avr-gcc use its 16×32 helper (__muluhisi3)
+ * rather than a full 32×32 multiply.
+ */
+static int32_t multiply_factor(int16_t factor, int32_t value)
+{
+    return (int32_t)(uint16_t)factor * value;
 }
 
 static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
@@ -31,29 +53,6 @@ static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
         return high;
     }
     return value;
-}
-
-/* a − b = 2·half + odd, with odd 0 or 1: a difference of two int16 needs 17 bits. */
-typedef struct {
-    int16_t half;
-    uint8_t odd;
-} split_difference_t;
-
-/*
- * Formed in 16-bit arithmetic, not by halving an int32 difference: gcc loses
- * track of the narrow operand through that shift and falls back to a 32×32
- * multiply (__mulsi3) where a 16×16→32 one (__mulhisi3) will do.
- */
-static split_difference_t split_difference(int16_t a, int16_t b)
-{
-    split_difference_t result;
-    uint8_t a_low = (uint8_t)a & 1u;
-    uint8_t b_low = (uint8_t)b & 1u;
-
-    /* (a >> 1) − (b >> 1) spans ±32767, and the borrow keeps it >= −32768: no int16 overflow. */
-    result.half = (int16_t)((a >> 1) - (b >> 1) - (a_low < b_low));
-    result.odd = (uint8_t)(a_low ^ b_low);
-    return result;
 }
 
 static int16_t non_negative(int16_t factor)
@@ -73,72 +72,75 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
                                                                  : params->output_max;
     own->max_i_term = clamp_int32(params->max_i_term, 0, PID_MAX_I_TERM_LIMIT);
 
+    state->integral_min = -own->max_i_term;
+    state->total_below_min = (int32_t)own->output_min * PID_SCALING_FACTOR - PID_SCALING_FACTOR / 2;
+    state->total_above_max = (int32_t)own->output_max * PID_SCALING_FACTOR + PID_SCALING_FACTOR / 2;
     state->integral = 0;
     state->last_measurement = 0;
     state->has_last_measurement = 0;
 }
 
 /*
- * Bounds behind every step below (P, I, D are factors 0..32767, M is
- * max_i_term <= 2^28, and a product of a factor and a half difference is
- * below 2^30 in magnitude):
- * - integral_half outside ±2^29 means |i_factor·e| >= 2^30 − 2^15 > 2M, so the
- *   clamped integral is ±M by its sign; inside, the sum stays below 2^31.
- * - p_d_half outside ±2^29 means |P·e + D·Δy| >= 2^30 − 2^16, which no
- *   integral can pull back into the int16 output range; inside, the total
- *   stays below 2^31.
- * So every int32 below is exact and the result equals the model's formula.
+ * Bounds behind every step below (factors are 0..32767, M = max_i_term <=
+ * 2^28, and each product of a factor with e or Δy is below 2^31):
+ * - an increment outside ±2^29 outweighs any |integral| <= M, so the clamped
+ *   integral is ±M by the increment's sign; inside, the sum stays below 2^30.
+ * - P·e + D·Δy overflowing int32, or outside ±2^29, is more than any
+ *   integral can pull back into the int16 output range, so the output is the
+ *   limit by its sign; inside, adding the integral stays below 2^30.
+ * So every value below is exact and the result equals the model's formula.
  */
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
-    split_difference_t error = split_difference(setpoint, measurement);
+    /* Both differences span ±65535, so they are formed in int32, never in int. */
+    int32_t error = (int32_t)setpoint - measurement;
     /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
-    split_difference_t measurement_fall;
-    int32_t integral_half = (int32_t)params->i_factor * error.half;
-    int32_t p_d_half;
-    uint16_t odd_share;
+    int32_t measurement_fall = state->has_last_measurement ? (int32_t)state->last_measurement - measurement : 0;
+    int32_t increment = multiply_factor(params->i_factor, error);
+    int32_t proportional;
+    int32_t derivative;
+    uint32_t p_d;
     int32_t integral;
     int32_t total;
 
-    if (!state->has_last_measurement) {
-        state->last_measurement = measurement;
-        state->has_last_measurement = 1;
-    }
-    measurement_fall = split_difference(state->last_measurement, measurement);
     state->last_measurement = measurement;
+    state->has_last_measurement = 1;
 
-    if (within_2_29(integral_half)) {
-        integral = state->integral + integral_half + integral_half;
-        if (error.odd) {
-            integral += params->i_factor;
-        }
-        integral = clamp_int32(integral, -params->max_i_term, params->max_i_term);
+    if (within_2_29(increment)) {
+        integral = clamp_int32(state->integral + increment, state->integral_min, params->max_i_term);
     } else {
-        integral = (integral_half < 0) ? -params->max_i_term : params->max_i_term;
+        integral = (increment < 0) ? state->integral_min : params->max_i_term;
     }
     state->integral = integral;
+    PID_COMPILER_BARRIER();
 
-    p_d_half = (int32_t)params->p_factor * error.half + (int32_t)params->d_factor * measurement_fall.half;
-    if (!within_2_29(p_d_half)) {
-        return (p_d_half < 0) ? params->output_min : params->output_max;
+    proportional = multiply_factor(params->p_factor, error);
+    derivative = multiply_factor(params->d_factor, measurement_fall);
+    /* A wrapping sum: it overflowed exactly when both terms share a sign that the sum lacks. */
+    p_d = (uint32_t)proportional + (uint32_t)derivative;
+    if ((top_byte((uint32_t)proportional) ^ top_byte(p_d)) & (top_byte((uint32_t)derivative) ^ top_byte(p_d)) & 0x80u) {
+        return (proportional < 0) ? params->output_min : params->output_max;
     }
-    /* The odd bits' share fits uint16 (<= 2·32767); summing it there keeps the factors 16-bit. */
-    odd_share = 0;
-    if (error.odd) {
-        odd_share = (uint16_t)params->p_factor;
+    /* No overflow, so the sum is representable and the conversion exact. */
+    total = (top_byte(p_d) & 0x80u) ? -(int32_t)(~p_d) - 1 : (int32_t)p_d;
+    if (!within_2_29(total)) {
+        return (total < 0) ? params->output_min : params->output_max;
     }
-    if (measurement_fall.odd) {
-        odd_share = (uint16_t)(odd_share + (uint16_t)params->d_factor);
+    total += integral;
+    if (total < state->total_below_min) {
+        return params->output_min;
     }
-    total = p_d_half + p_d_half + integral + (int32_t)odd_share;
+    if (total >= state->total_above_max) {
+        return params->output_max;
+    }
     /*
-     * Round half up: floor((total + 64) / 128), as floor(·/256)·2 plus bit 7, because
-     * avr-gcc turns a 32-bit >> 7 into a seven-pass loop but >> 8 into byte moves.
+     * floor((total + 64) / 128) now lies within the int16 output limits. It is
+     * formed as floor(·/256)·2 plus bit 7, because avr-gcc turns a 32-bit >> 7
+     * into a seven-pass loop but >> 8 into byte moves.
      */
     total += PID_SCALING_FACTOR / 2;
-    total = (total >> 8) * 2 + (int32_t)((uint8_t)total >> 7);
-    return (int16_t)clamp_int32(total, params->output_min, params->output_max);
+    return (int16_t)((int16_t)(total >> 8) * 2 + ((uint8_t)total >> 7));
 }
 
 void pid_reset_integrator(pid_state_t *state)
