@@ -74,19 +74,19 @@ def size(c: Context, config_file: str = _relative(DEFAULT_CONFIG)) -> None:
 
 @task(pre=[check_toolchain])
 def cycles(c: Context, check: bool = False) -> None:
-    """Print exact simavr cycles per pid_step call (ATmega328P -Os/-O2, ATtiny85 -Os), also as JSON.
+    """Print exact simavr cycles per pid_step call for every report build, also as JSON.
 
-    With --check, fail unless every build is bit-exact and no slower than AVR221 at the same flags.
+    The builds: ATmega328P -Os/-O2 with the assembly kernel and with the portable C, and ATtiny85 -Os.
+    With --check, fail unless every build is bit-exact and every gated build (all but the portable C
+    at -O2) is no slower than AVR221 at the same flags.
     """
     rows, text = reports.cycle_report()
     print(text)
     if check:
-        failures = [f"{row.target}: max {row.maximum} > AVR221's {reports.AVR221[row.target].cycles_max}"
-                    for row in rows if row.maximum > reports.AVR221[row.target].cycles_max]
-        failures += [f"{row.target}: outputs differ from avrpid.model" for row in rows if not row.bit_exact]
+        failures = reports.budget_failures(rows)
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
-        print("cycle check: every build bit-exact and within AVR221's worst case")
+        print("cycle check: every build bit-exact; every gated build within AVR221's worst case")
 
 
 @task(pre=[check_toolchain])

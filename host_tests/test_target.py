@@ -86,15 +86,26 @@ def test_cycle_report_is_bit_exact_and_written_as_json(cycle_rows: dict[str, rep
     assert [entry["target"] for entry in written] == [target.label for target in avrbuild.REPORT_TARGETS]
 
 
-@pytest.mark.parametrize("target", [
-    "atmega328p -Os",
-    pytest.param("atmega328p -O2", marks=pytest.mark.xfail(
-        strict=True, reason="known gap: the portable C path takes 424 cycles at -O2 against AVR221's 288")),
-    "attiny85 -Os",
-])
-def test_worst_case_is_no_slower_than_avr221(cycle_rows: dict[str, reports.CycleRow], target: str) -> None:
+def test_cycle_gate_passes(cycle_rows: dict[str, reports.CycleRow]) -> None:
     # simavr counts are deterministic, so a budget can be asserted, unlike a wall-clock time.
-    assert cycle_rows[target].maximum <= reports.AVR221[target].cycles_max
+    assert reports.budget_failures(list(cycle_rows.values())) == []
+    gated = [label for label in cycle_rows if reports.is_gated(label)]
+    assert len(gated) == len(avrbuild.REPORT_TARGETS) - 1  # only the portable C at -O2 is exempt
+    assert cycle_rows["atmega328p -O2 asm kernel"].maximum <= reports.AVR221["atmega328p -O2"].cycles_max
+
+
+def test_assembly_kernel_is_used_only_where_there_is_mul() -> None:
+    def step_bytes(target: Target) -> bytes:
+        elf = avrbuild.vector_runner(target)
+        listing = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True, check=True).stdout
+        body = listing.split("<pid_step>:", 1)[1].split("\n\n", 1)[0]
+        return body.encode()
+
+    kernel = step_bytes(Target("atmega328p", "-Os"))
+    assert b"mul\t" in kernel and b"call" not in kernel  # inline MULs, no libgcc helper
+    assert step_bytes(Target("atmega328p", "-Os")) == step_bytes(Target("atmega328p", "-O2"))
+    assert b"call" in step_bytes(Target("atmega328p", "-Os", portable_c=True))
+    assert b"mul\t" not in step_bytes(Target("attiny85", "-Os"))
 
 
 def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path) -> None:

@@ -10,7 +10,7 @@ from itertools import pairwise
 from pathlib import Path
 
 from . import toolchain
-from .paths import BUILD, FIRMWARE, INCLUDE, LIBRARY_SOURCES
+from .paths import AVR_LIBRARY_SOURCES, BUILD, FIRMWARE, INCLUDE
 
 AVR_FLAGS = (
     "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
@@ -22,25 +22,43 @@ class BuildError(RuntimeError):
     pass
 
 
+MUL_MCUS = {"atmega328p"}  # cores with a hardware multiplier, where pid_step_avr.S is used
+
+
 @dataclass(frozen=True)
 class Target:
     mcu: str
     optimisation: str  # an avr-gcc -O flag, e.g. "-Os"
     f_cpu: int = 16_000_000
+    portable_c: bool = False  # build the C pid_step even where the assembly kernel exists
 
     @property
-    def label(self) -> str:
+    def flags(self) -> str:
+        """The build as AVR221's figures name it: MCU and optimisation."""
         return f"{self.mcu} {self.optimisation}"
 
     @property
+    def path(self) -> str:
+        if self.mcu not in MUL_MCUS:
+            return "C (no MUL)"
+        return "portable C" if self.portable_c else "asm kernel"
+
+    @property
+    def label(self) -> str:
+        return f"{self.flags} {self.path}"
+
+    @property
     def slug(self) -> str:
-        return f"{self.mcu}{self.optimisation.replace('-', '_')}"
+        return f"{self.mcu}{self.optimisation.replace('-', '_')}{'_c' if self.portable_c else ''}"
 
 
-#: The builds every report covers: AVR221's reference part at both flags, and a part without MUL.
+#: The builds every report covers: AVR221's reference part at both flags, with the assembly
+#: kernel and with the portable C, and a part without MUL, where only the C exists.
 REPORT_TARGETS = (
     Target("atmega328p", "-Os"),
     Target("atmega328p", "-O2"),
+    Target("atmega328p", "-Os", portable_c=True),
+    Target("atmega328p", "-O2", portable_c=True),
     Target("attiny85", "-Os"),
 )
 
@@ -58,6 +76,7 @@ def compile_elf(sources: Sequence[Path], output: Path, target: Target,
     output.parent.mkdir(parents=True, exist_ok=True)
     _run([
         "avr-gcc", f"-mmcu={target.mcu}", f"-DF_CPU={target.f_cpu}UL", target.optimisation, *AVR_FLAGS,
+        *(["-DPID_PORTABLE_C"] if target.portable_c else []),
         *(f"-I{path}" for path in (INCLUDE, *include_dirs)),
         *map(str, sources), "-o", str(output),
     ])
@@ -66,13 +85,13 @@ def compile_elf(sources: Sequence[Path], output: Path, target: Target,
 
 def demo_app(config_header: Path, target: Target) -> Path:
     """The demo application (firmware/app) built against ``config_header``."""
-    return compile_elf([*LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c"))],
+    return compile_elf([*AVR_LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c"))],
                        BUILD / "app" / f"avrpid_demo_{target.slug}.elf", target, [config_header.parent])
 
 
 def vector_runner(target: Target) -> Path:
     """The simavr test harness (firmware/harness) for ``target``."""
-    return compile_elf([*LIBRARY_SOURCES, FIRMWARE / "harness" / "vector_runner.c"],
+    return compile_elf([*AVR_LIBRARY_SOURCES, FIRMWARE / "harness" / "vector_runner.c"],
                        BUILD / "harness" / f"vector_runner_{target.slug}.elf", target)
 
 

@@ -11,7 +11,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 FIRMWARE = REPO / "firmware"
 INCLUDE = FIRMWARE / "include"
+#: What a host build compiles; AVR builds add the assembly kernel, which guards itself by MUL.
 LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c",)
+AVR_LIBRARY_SOURCES = (*LIBRARY_SOURCES, FIRMWARE / "src" / "pid_step_avr.S")
 DEFAULT_CONFIG = FIRMWARE / "config" / "default.toml"
 BUILD = REPO / "build"
 REPORTS = BUILD / "reports"

@@ -21,6 +21,7 @@ class Anchor:
     cycles_max: int
 
 
+#: Keyed by Target.flags: AVR221 has one C path, compared with each of ours at the same flags.
 AVR221: dict[str, Anchor] = {
     "atmega328p -Os": Anchor(342, 530, 766, 883),
     "atmega328p -O2": Anchor(368, 426, 198, 288),
@@ -31,6 +32,7 @@ AVR221: dict[str, Anchor] = {
 @dataclass(frozen=True)
 class CycleRow:
     target: str
+    flags: str
     calls: int
     minimum: int
     maximum: int
@@ -41,9 +43,27 @@ class CycleRow:
 @dataclass(frozen=True)
 class SizeRow:
     target: str
+    flags: str
     pid_step: int
     with_helpers: int
     helpers: dict[str, int]
+
+
+def is_gated(target: str) -> bool:
+    """Whether a build must be no slower than AVR221 at the same flags.
+
+    All are, except the portable C at -O2 (reported only): on ATmega328P the
+    shipped pid_step is the assembly kernel, and cores without MUL run the C at -Os.
+    """
+    return not target.endswith("-O2 portable C")
+
+
+def budget_failures(rows: list[CycleRow]) -> list[str]:
+    """Why the cycle report fails its gate: a build that is not bit-exact, or slower than AVR221."""
+    failures = [f"{row.target}: outputs differ from avrpid.model" for row in rows if not row.bit_exact]
+    failures += [f"{row.target}: max {row.maximum} > AVR221's {AVR221[row.flags].cycles_max}"
+                 for row in rows if is_gated(row.target) and row.maximum > AVR221[row.flags].cycles_max]
+    return failures
 
 
 def measure_cycles(target: Target) -> CycleRow:
@@ -52,13 +72,14 @@ def measure_cycles(target: Target) -> CycleRow:
     for gain_set, samples in vectors.cycle_workload():
         bit_exact &= runner.run(gain_set.params, samples) == model.run(gain_set.params, samples)
     cycles = runner.take_cycles()
-    return CycleRow(target.label, cycles.calls, cycles.minimum, cycles.maximum, round(cycles.mean, 1), bit_exact)
+    return CycleRow(target.label, target.flags, cycles.calls, cycles.minimum, cycles.maximum,
+                    round(cycles.mean, 1), bit_exact)
 
 
 def measure_size(target: Target) -> SizeRow:
     closure = avrbuild.function_closure(avrbuild.vector_runner(target), "pid_step")
     helpers = {name: size for name, size in sorted(closure.items()) if name != "pid_step"}
-    return SizeRow(target.label, closure["pid_step"], sum(closure.values()), helpers)
+    return SizeRow(target.label, target.flags, closure["pid_step"], sum(closure.values()), helpers)
 
 
 def _write_json(name: str, rows: list) -> Path:
@@ -80,7 +101,7 @@ def cycle_report() -> tuple[list[CycleRow], str]:
     table = _table(
         ["target", "calls", "min", "max", "mean", "bit-exact", "AVR221 min-max"],
         [[row.target, str(row.calls), str(row.minimum), str(row.maximum), f"{row.mean:.1f}",
-          "yes" if row.bit_exact else "NO", f"{AVR221[row.target].cycles_min}-{AVR221[row.target].cycles_max}"]
+          "yes" if row.bit_exact else "NO", f"{AVR221[row.flags].cycles_min}-{AVR221[row.flags].cycles_max}"]
          for row in rows],
     )
     return rows, f"pid_step cycles per call (simavr, first instruction through ret)\n{table}\n-> {path}"
@@ -93,8 +114,8 @@ def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
     table = _table(
         ["target", "pid_step", "+ helpers", "helpers", "AVR221 (+ helpers)"],
         [[row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-",
-          f"{AVR221[row.target].bytes_alone} ({AVR221[row.target].bytes_with_helpers})"
-          if AVR221[row.target].bytes_alone else "-"]
+          f"{AVR221[row.flags].bytes_alone} ({AVR221[row.flags].bytes_with_helpers})"
+          if AVR221[row.flags].bytes_alone else "-"]
          for row in rows],
     )
     return rows, (

@@ -2,7 +2,16 @@
  * @file pid.c
  * @brief Portable C implementation of pid.h. Specification: avrpid.model.
  */
+#include <stddef.h>
+
 #include "pid.h"
+
+/* AVR cores with MUL run pid_step from pid_step_avr.S unless PID_PORTABLE_C is defined. */
+#if defined(__AVR_HAVE_MUL__) && !defined(PID_PORTABLE_C)
+#define PID_ASSEMBLY_STEP 1
+#else
+#define PID_ASSEMBLY_STEP 0
+#endif
 
 /*
  * One implementation-defined behaviour is relied on, and it holds on every gcc
@@ -10,6 +19,20 @@
  * failure here is better than a silently different result.
  */
 typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 ? 1 : -1];
+
+#if PID_ASSEMBLY_STEP
+/* pid_step_avr.S addresses the state by these offsets. */
+#define PID_REQUIRE_OFFSET(field, offset) \
+    typedef char pid_requires_offset_##field[offsetof(pid_state_t, field) == (offset) ? 1 : -1]
+PID_REQUIRE_OFFSET(params, 0);
+PID_REQUIRE_OFFSET(integral, 14);
+PID_REQUIRE_OFFSET(integral_min, 18);
+PID_REQUIRE_OFFSET(total_below_min, 22);
+PID_REQUIRE_OFFSET(total_above_max, 26);
+PID_REQUIRE_OFFSET(last_measurement, 30);
+PID_REQUIRE_OFFSET(has_last_measurement, 32);
+typedef char pid_requires_params_size[sizeof(pid_params_t) == 14 ? 1 : -1];
+#endif
 
 /*
  * Stops gcc from carrying values loaded before this point past it. Without it,
@@ -22,6 +45,7 @@ typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 ? 1 : -1];
 #define PID_COMPILER_BARRIER() ((void)0)
 #endif
 
+#if !PID_ASSEMBLY_STEP
 /* Top byte of a two's complement int32: its sign and the seven bits below. */
 static uint8_t top_byte(uint32_t value)
 {
@@ -43,6 +67,8 @@ static int32_t multiply_factor(int16_t factor, int32_t value)
 {
     return (int32_t)(uint16_t)factor * value;
 }
+
+#endif
 
 static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
 {
@@ -80,6 +106,7 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
     state->has_last_measurement = 0;
 }
 
+#if !PID_ASSEMBLY_STEP
 /*
  * Bounds behind every step below (factors are 0..32767, M = max_i_term <=
  * 2^28, and each product of a factor with e or Δy is below 2^31):
@@ -142,6 +169,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     total += PID_SCALING_FACTOR / 2;
     return (int16_t)((int16_t)(total >> 8) * 2 + ((uint8_t)total >> 7));
 }
+#endif /* !PID_ASSEMBLY_STEP */
 
 void pid_reset_integrator(pid_state_t *state)
 {
