@@ -18,7 +18,11 @@ from .model import PidParams
 
 _HERE = Path(__file__).resolve().parent
 
-_CDEF = """
+def _cdef() -> str:
+    """The avr_t fields the driver's callers touch, then simavr_driver.h without its # lines."""
+    header = (_HERE / "simavr_driver.h").read_text()
+    declarations = "\n".join(line for line in header.splitlines() if not line.lstrip().startswith("#"))
+    return """
 typedef uint64_t avr_cycle_count_t;
 typedef struct avr_t {
     avr_cycle_count_t cycle;
@@ -26,20 +30,8 @@ typedef struct avr_t {
     uint8_t *data;
     ...;
 } avr_t;
-typedef struct {
-    uint64_t calls;
-    uint64_t total;
-    uint64_t min;
-    uint64_t max;
-} avrpid_call_cycles_t;
-#define AVRPID_SIM_OK ...
-#define AVRPID_SIM_STOPPED ...
-#define AVRPID_SIM_TIMEOUT ...
-avr_t *avrpid_sim_load(const char *elf_path, const char *mcu, uint32_t frequency);
-int avrpid_sim_run_to(avr_t *avr, uint32_t address, uint64_t cycle_budget);
-int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t function_address,
-                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles);
-"""
+""" + declarations
+
 
 _PARAMS_LAYOUT = struct.Struct("<hhhhhi")  # pid_params_t on AVR: no padding, little endian
 _RUNNER_INIT, _RUNNER_STEP, _RUNNER_RESET_INTEGRATOR = 1, 0, 2
@@ -54,7 +46,7 @@ def _module() -> ModuleType:
     toolchain.require()
     return cbuild.build(
         "_avrpid_simavr",
-        _CDEF,
+        _cdef(),
         '#include "simavr_driver.h"',
         sources=[_HERE / "simavr_driver.c"],
         include_dirs=[_HERE],

@@ -70,6 +70,26 @@
     ldd  \d3, Z+\offset+3
 .endm
 
+/* a3:a2:a1:a0 += the int32 at Z+offset. */
+.macro ADD32 offset, a0, a1, a2, a3
+    ldd  r0, Z+\offset
+    add  \a0, r0
+    ldd  r0, Z+\offset+1
+    adc  \a1, r0
+    ldd  r0, Z+\offset+2
+    adc  \a2, r0
+    ldd  r0, Z+\offset+3
+    adc  \a3, r0
+.endm
+
+/* Branch to label unless the int32 with top byte top is within [−2^29, 2^29); clobbers temp. */
+.macro BRANCH_UNLESS_WITHIN_2_29 top, temp, label
+    mov  \temp, \top
+    subi \temp, -0x20
+    cpi  \temp, 0x40
+    brsh \label
+.endm
+
 /* Signed compare of a3:a2:a1:a0 with the int32 at Z+offset; ldd leaves the flags alone. */
 .macro COMPARE32 offset, a0, a1, a2, a3
     ldd  r0, Z+\offset
@@ -127,18 +147,8 @@ pid_step:
     ldd  r20, Z+I_FACTOR
     ldd  r21, Z+I_FACTOR+1
     MULTIPLY_FACTOR r20, r21, r18, r19, r26, r14, r15, r16, r17
-    mov  r20, r17
-    subi r20, -0x20
-    cpi  r20, 0x40
-    brsh 5f
-    ldd  r0, Z+INTEGRAL
-    add  r14, r0
-    ldd  r0, Z+INTEGRAL+1
-    adc  r15, r0
-    ldd  r0, Z+INTEGRAL+2
-    adc  r16, r0
-    ldd  r0, Z+INTEGRAL+3
-    adc  r17, r0
+    BRANCH_UNLESS_WITHIN_2_29 r17, r20, 5f
+    ADD32 INTEGRAL, r14, r15, r16, r17
     COMPARE32 MAX_I_TERM, r14, r15, r16, r17
     brge 6f
     COMPARE32 INTEGRAL_MIN, r14, r15, r16, r17
@@ -168,20 +178,10 @@ pid_step:
     brvc 3f
     brlt .Lreturn_min
     rjmp .Lreturn_max
-3:  mov  r25, r17
-    subi r25, -0x20
-    cpi  r25, 0x40
-    brsh 4f
+3:  BRANCH_UNLESS_WITHIN_2_29 r17, r25, 4f
 
     /* total = P·e + D·Δy + integral, below 2^30 in magnitude; then clamp and round. */
-    ldd  r0, Z+INTEGRAL
-    add  r14, r0
-    ldd  r0, Z+INTEGRAL+1
-    adc  r15, r0
-    ldd  r0, Z+INTEGRAL+2
-    adc  r16, r0
-    ldd  r0, Z+INTEGRAL+3
-    adc  r17, r0
+    ADD32 INTEGRAL, r14, r15, r16, r17
     COMPARE32 TOTAL_BELOW_MIN, r14, r15, r16, r17
     brlt .Lreturn_min
     COMPARE32 TOTAL_ABOVE_MAX, r14, r15, r16, r17
