@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import HostBuild
 from invoke import Context, Exit
 
 import tasks
 from avrpid import API_VERSION, toolchain
+from conftest import HostBuild
 
 
 def test_host_build_reads_the_macros_of_the_generated_header(host_build: HostBuild) -> None:
