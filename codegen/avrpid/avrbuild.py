@@ -83,10 +83,11 @@ def compile_elf(sources: Sequence[Path], output: Path, target: Target,
     return output
 
 
-def demo_app(config_header: Path, target: Target) -> Path:
+def demo_app(config_header: Path, target: Target, output: Path | None = None) -> Path:
     """The demo application (firmware/app) built against ``config_header``."""
+    output = output or BUILD / "app" / f"avrpid_demo_{target.slug}.elf"
     return compile_elf([*AVR_LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c"))],
-                       BUILD / "app" / f"avrpid_demo_{target.slug}.elf", target, [config_header.parent])
+                       output, target, [config_header.parent])
 
 
 def vector_runner(target: Target) -> Path:

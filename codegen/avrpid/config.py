@@ -215,13 +215,21 @@ def _target(target: dict[str, Any]) -> tuple[str, int]:
     return mcu, f_cpu
 
 
-def parse(text: str, source: str) -> Config:
-    """Validate TOML ``text``; ``source`` is recorded for provenance and error messages."""
+def read_toml(text: str) -> dict[str, Any]:
     try:
-        document = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         # tomllib's message already ends with "(at line L, column C)".
         raise ConfigError("TOML syntax", str(error)) from None
+
+
+def parse(text: str, source: str) -> Config:
+    """Validate TOML ``text``; ``source`` is recorded for provenance and error messages."""
+    return from_document(read_toml(text), source)
+
+
+def from_document(document: dict[str, Any], source: str) -> Config:
+    """Validate an already parsed configuration document."""
     _check_keys(document, "")
     if "pid" not in document:
         raise ConfigError("pid", "missing [pid] table with sample_period and gains")

@@ -30,6 +30,7 @@ typedef struct avr_t {
     uint8_t *data;
     ...;
 } avr_t;
+typedef struct avr_irq_t avr_irq_t;
 """ + declarations
 
 

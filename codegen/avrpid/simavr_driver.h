@@ -15,6 +15,42 @@ typedef struct {
     uint64_t max;
 } avrpid_call_cycles_t;
 
+/* Times every call of the function at address: first instruction through ret. */
+typedef struct {
+    uint32_t address;
+    int inside;
+    avr_cycle_count_t entry_cycle;
+    uint16_t entry_stack;
+    avrpid_call_cycles_t cycles;
+} avrpid_call_timer_t;
+
+/* Processor-in-the-loop: the demo firmware's ADC and PWM, seen as events. */
+enum {
+    AVRPID_PIL_UNTIL = 0,      /* the requested cycle was reached */
+    AVRPID_PIL_ADC_START = 1,  /* a conversion started: answer with avrpid_pil_set_adc before running on */
+    AVRPID_PIL_PWM_WRITE = 2,  /* OCR1A was written: pwm_value holds the new duty */
+    AVRPID_PIL_STOPPED = 3     /* the core stopped or crashed */
+};
+
+typedef struct {
+    avr_t *avr;
+    int event;
+    uint8_t adc_channel;          /* channel of the last conversion start */
+    uint16_t pwm_value;           /* OCR1A after the last write */
+    avr_cycle_count_t sleeping;   /* cycles the core spent asleep, in total */
+    avrpid_call_timer_t step;     /* pid_step's calls */
+    avr_irq_t *adc[8];
+} avrpid_pil_t;
+
+/* Attach to a loaded ATmega328P: ADC reference AVCC at avcc_millivolts, no real-time sleeping. */
+void avrpid_pil_attach(avrpid_pil_t *pil, avr_t *avr, uint32_t step_address, uint32_t avcc_millivolts);
+
+/* Run until an event or until the cycle counter reaches until; returns the AVRPID_PIL_* event. */
+int avrpid_pil_run(avrpid_pil_t *pil, avr_cycle_count_t until);
+
+/* Drive ADC input channel with millivolts (the firmware reads millivolts·1023/avcc). */
+void avrpid_pil_set_adc(avrpid_pil_t *pil, uint8_t channel, uint32_t millivolts);
+
 /* Load an ELF onto a new core of type mcu; NULL if the file or the MCU is unknown. */
 avr_t *avrpid_sim_load(const char *elf_path, const char *mcu, uint32_t frequency);
 

@@ -39,6 +39,15 @@ def matrix_exponential(matrix: Matrix) -> Matrix:
     return result
 
 
+def zero_order_hold(a: Matrix, b: list[float], duration: float) -> tuple[Matrix, list[float]]:
+    """A_d, B_d of dx/dt = A x + B u with u held for ``duration``: exp([[A, B], [0, 0]]·duration)."""
+    size = len(a)
+    augmented = [[*(value * duration for value in a[i]), b[i] * duration] for i in range(size)]
+    augmented.append([0.0] * (size + 1))
+    exponential = matrix_exponential(augmented)
+    return [row[:size] for row in exponential[:size]], [row[size] for row in exponential[:size]]
+
+
 @dataclass
 class LinearPlant:
     """dx/dt = A x + B (u + load), y = C x, with u held for T and an optional input dead time."""
@@ -52,13 +61,7 @@ class LinearPlant:
     state: list[float] = field(init=False)
 
     def __post_init__(self) -> None:
-        size = len(self.a)
-        # ZOH: exp([[A, B], [0, 0]]·T) holds A_d in its top left block and B_d in its last column.
-        augmented = [[*(value * self.sample_period for value in self.a[i]), self.b[i] * self.sample_period]
-                     for i in range(size)] + [[0.0] * (size + 1)]
-        exponential = matrix_exponential(augmented)
-        self.a_discrete = [row[:size] for row in exponential[:size]]
-        self.b_discrete = [row[size] for row in exponential[:size]]
+        self.a_discrete, self.b_discrete = zero_order_hold(self.a, self.b, self.sample_period)
         self.reset()
 
     def reset(self) -> None:
@@ -76,6 +79,52 @@ class LinearPlant:
         self.state = [sum(a * x for a, x in zip(row, self.state)) + b * applied
                       for row, b in zip(self.a_discrete, self.b_discrete)]
         return self.output
+
+
+class ContinuousPlant:
+    """A LinearPlant's continuous model advanced over arbitrary spans of time.
+
+    For processor-in-the-loop runs, where the input changes whenever the
+    firmware writes its PWM register, not on a sample grid. The input reaches
+    the plant after the dead time, exactly; between changes it is held.
+    """
+
+    def __init__(self, plant: LinearPlant) -> None:
+        self.model = plant
+        self.dead_time = plant.dead_time_samples * plant.sample_period
+        self.state = [0.0] * len(plant.a)
+        self.time = 0.0
+        self.input = 0.0
+        self._pending: deque[tuple[float, float]] = deque()
+        self._holds: dict[int, tuple[Matrix, list[float]]] = {}
+
+    @property
+    def output(self) -> float:
+        return sum(gain * value for gain, value in zip(self.model.c, self.state))
+
+    def set_input(self, time: float, plant_input: float) -> None:
+        """From ``time`` on the plant's input is ``plant_input`` (it arrives after the dead time)."""
+        self._pending.append((time + self.dead_time, plant_input))
+
+    def _hold(self, duration: float) -> None:
+        if duration <= 0:
+            return
+        # Event spacings repeat (they are whole CPU cycles), so the exponentials are cached per picosecond.
+        key = round(duration * 1e12)
+        if key not in self._holds:
+            self._holds[key] = zero_order_hold(self.model.a, self.model.b, duration)
+        a_hold, b_hold = self._holds[key]
+        self.state = [sum(a * x for a, x in zip(row, self.state)) + b * self.input
+                      for row, b in zip(a_hold, b_hold)]
+
+    def advance_to(self, time: float) -> None:
+        while self._pending and self._pending[0][0] <= time:
+            change, plant_input = self._pending.popleft()
+            self._hold(change - self.time)
+            self.time = max(self.time, change)
+            self.input = plant_input
+        self._hold(time - self.time)
+        self.time = time
 
 
 def first_order(gain: float, time_constant: float, sample_period: float, dead_time: float = 0.0) -> LinearPlant:
@@ -137,25 +186,32 @@ class Trajectory:
         return step_metrics(self, start, end)
 
 
-def measurement_of(plant_output: float) -> int:
-    """What an int16 ADC reading of the plant output would be."""
-    return max(INT16_MIN, min(INT16_MAX, round(plant_output)))
+def measurement_of(plant_output: float, limits: tuple[int, int] = (INT16_MIN, INT16_MAX)) -> int:
+    """What an integer converter with the given range would read of the plant output."""
+    low, high = limits
+    return max(low, min(high, round(plant_output)))
 
 
 def closed_loop(controller: Controller, plant: LinearPlant, setpoints: Sequence[float],
-                load: Sequence[float] | None = None, quantise: bool = True) -> Trajectory:
+                load: Sequence[float] | None = None, quantise: bool = True,
+                measurement_limits: tuple[int, int] = (INT16_MIN, INT16_MAX),
+                idle: tuple[int, float] = (0, 0.0)) -> Trajectory:
     """Run ``controller(setpoint, measurement)`` against ``plant`` for len(setpoints) samples.
 
-    With ``quantise`` the controller sees integer counts (as the firmware does);
-    without it, the exact plant output (for the ideal floating-point loop).
+    With ``quantise`` the controller sees integer counts within ``measurement_limits``
+    (as the firmware does); without it, the exact plant output (for the ideal
+    floating-point loop). ``idle = (samples, control)`` holds the control for
+    that many samples before the controller first runs, as firmware does
+    between reset and its first timer tick.
     """
     plant.reset()
     outputs, controls = [], []
+    idle_samples, idle_control = idle
     for index, setpoint in enumerate(setpoints):
         output = plant.output
-        measured = measurement_of(output) if quantise else output
+        measured = measurement_of(output, measurement_limits) if quantise else output
         target = round(setpoint) if quantise else setpoint
-        control = controller(target, measured)
+        control = idle_control if index < idle_samples else controller(target, measured)
         outputs.append(output)
         controls.append(control)
         plant.step(control + (load[index] if load is not None else 0.0))

@@ -65,9 +65,10 @@ ISR(TIMER0_COMPA_vect)
 static void timer0_init(void)
 {
     TCCR0A = (1 << WGM01); /* CTC, TOP = OCR0A */
+    TCCR0B = TIMER0_CLOCK_SELECT;
+    /* After the clock select: simavr (unlike the silicon) only knows the mode once TCCR0B is set. */
     OCR0A = PID_DEMO_TIMER0_COMPARE;
     TIMSK0 = (1 << OCIE0A);
-    TCCR0B = TIMER0_CLOCK_SELECT;
 }
 
 static void pwm_init(void)

@@ -1,0 +1,284 @@
+"""Processor-in-the-loop: the real demo firmware in simavr, closing the loop with a simulated plant.
+
+The ELF of firmware/app, built from the scenario's own pid_config.h, runs on a
+simulated ATmega328P. Its Timer0 interrupt paces the samples exactly as on
+hardware. libsimavr reports two kinds of event (simavr_driver.c): an ADC
+conversion starting, answered with the setpoint (ADC0) or the plant's output
+(ADC1) in millivolts, and a write to OCR1A, the PWM duty that becomes the
+plant's input. Between events the plant advances by the real simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+from . import avrbuild, header, host
+from . import simulation as sim
+from .avrbuild import Target
+from .paths import BUILD
+from .scenario import Scenario
+from .simavr import CallCycles, SimulationError, _module
+
+AVCC_MILLIVOLTS = 5000
+ADC_FULL_SCALE = 1023
+SETPOINT_CHANNEL, MEASUREMENT_CHANNEL = 0, 1
+
+
+def millivolts_for(counts: int) -> int:
+    """The smallest input that simavr's ADC converts to ``counts`` (it computes mV·1023 // AVCC)."""
+    return -(-counts * AVCC_MILLIVOLTS // ADC_FULL_SCALE)
+
+
+def adc_reading(plant_output: float) -> int:
+    return sim.measurement_of(plant_output, (0, ADC_FULL_SCALE))
+
+
+@dataclass
+class PilRun:
+    scenario: Scenario
+    f_cpu: int
+    times: list[float] = field(default_factory=list)  # each controller sample: when OCR1A was written
+    setpoints: list[int] = field(default_factory=list)  # as the firmware read them (ADC0)
+    measurements: list[int] = field(default_factory=list)  # as the firmware read them (ADC1)
+    outputs: list[int] = field(default_factory=list)  # pid_step's results, as written to OCR1A
+    plant_outputs: list[float] = field(default_factory=list)  # y at each measurement
+    busy_cycles: list[int] = field(default_factory=list)  # awake cycles in each sample period
+    step_cycles: CallCycles = CallCycles(0, 0, 0, 0)
+    overruns: int = 0  # the firmware's own count of missed samples
+    wall_seconds: float = 0.0
+
+    @property
+    def period_cycles(self) -> int:
+        return round(self.scenario.sample_period * self.f_cpu)
+
+    @property
+    def cpu_load(self) -> float:
+        """The busiest sample period's awake time (ISR, ADC, pid_step, PWM) over the period."""
+        return max(self.busy_cycles, default=0) / self.period_cycles
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.scenario.duration / self.wall_seconds if self.wall_seconds else float("inf")
+
+    def reference_indices(self) -> list[int]:
+        """For each PIL sample, the index of the reference loops' sample at the same instant."""
+        return [round(moment / self.scenario.sample_period) for moment in self.times]
+
+
+def build_firmware(scenario: Scenario) -> tuple[Path, Path]:
+    """pid_config.h and the demo ELF for ``scenario``, under build/pil/<name>/."""
+    directory = BUILD / "pil" / scenario.name
+    config_header = directory / "pid_config.h"
+    header.write_if_changed(config_header, header.render(scenario.derived, scenario.text))
+    derived = scenario.derived.config
+    target = Target(derived.mcu, "-Os", derived.f_cpu)
+    return config_header, avrbuild.demo_app(config_header, target, directory / "avrpid_demo.elf")
+
+
+def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
+    """Run ``scenario`` on the firmware; every sample the firmware takes is recorded."""
+    if scenario.derived.config.mcu != "atmega328p":
+        raise SimulationError(f"{scenario.name}: the demo app and the PIL target ATmega328P")
+    _, elf = build_firmware(scenario)
+    module = _module()
+    ffi, lib = module.ffi, module.lib
+    symbols = {name: symbol.address for name, symbol in avrbuild.symbols(elf).items()}
+    f_cpu = scenario.derived.config.f_cpu
+    avr = lib.avrpid_sim_load(str(elf).encode(), b"atmega328p", f_cpu)
+    if avr == ffi.NULL:
+        raise SimulationError(f"libsimavr could not load {elf}")
+    pil = ffi.new("avrpid_pil_t *")
+    lib.avrpid_pil_attach(pil, avr, symbols["pid_step"], AVCC_MILLIVOLTS)
+
+    def read_int16(name: str) -> int:
+        return int.from_bytes(bytes(ffi.buffer(avr.data + symbols[name], 2)), "little", signed=True)
+
+    result = PilRun(scenario, f_cpu)
+    plant = sim.ContinuousPlant(scenario.plant())
+    end = round(scenario.duration * f_cpu)
+    # The load changes are moments the plant's input changes without the firmware doing anything.
+    load_changes = sorted(round(moment * f_cpu) for moment, _ in scenario.loads)
+    duty = 0
+    measured_at: float | None = None
+    period_start: tuple[int, int] | None = None
+    next_report = 0.1
+    started = time.perf_counter()
+
+    while True:
+        pending = [cycle for cycle in load_changes if cycle > avr.cycle]
+        event = lib.avrpid_pil_run(pil, min([end, *pending]))
+        now = avr.cycle / f_cpu
+        plant.advance_to(now)
+        if event == lib.AVRPID_PIL_STOPPED:
+            raise SimulationError(f"{scenario.name}: the firmware stopped at {now:.6f} s")
+        if event == lib.AVRPID_PIL_UNTIL:
+            if avr.cycle >= end:
+                break
+            plant.set_input(now, duty + scenario.load_at(now))
+        elif event == lib.AVRPID_PIL_ADC_START:
+            if pil.adc_channel == SETPOINT_CHANNEL:
+                if period_start is not None:
+                    cycles, asleep = period_start
+                    result.busy_cycles.append((avr.cycle - cycles) - (pil.sleeping - asleep))
+                period_start = (avr.cycle, pil.sleeping)
+                lib.avrpid_pil_set_adc(pil, SETPOINT_CHANNEL, millivolts_for(scenario.setpoint_at(now)))
+            else:
+                measured_at = plant.output
+                lib.avrpid_pil_set_adc(pil, pil.adc_channel, millivolts_for(adc_reading(measured_at)))
+        elif event == lib.AVRPID_PIL_PWM_WRITE:
+            duty = pil.pwm_value
+            plant.set_input(now, duty + scenario.load_at(now))
+            if measured_at is not None:  # the write that follows a measurement is a controller sample
+                result.times.append(now)
+                result.setpoints.append(read_int16("pid_demo_setpoint"))
+                result.measurements.append(read_int16("pid_demo_measurement"))
+                result.outputs.append(duty)
+                result.plant_outputs.append(measured_at)
+                measured_at = None
+        if progress is not None and now >= next_report * scenario.duration:
+            print(f"pil {scenario.name}: {100 * next_report:3.0f} % ({now:.2f} of {scenario.duration:g} s simulated)",
+                  file=progress)
+            next_report += 0.1
+
+    result.wall_seconds = time.perf_counter() - started
+    cycles = pil.step.cycles
+    result.step_cycles = CallCycles(int(cycles.calls), int(cycles.min), int(cycles.max), int(cycles.total))
+    result.overruns = read_int16("pid_demo_overruns") & 0xFFFF
+    return result
+
+
+@dataclass(frozen=True)
+class CrossCheck:
+    """pid_step on the host, fed the inputs the firmware read, against the firmware's outputs."""
+
+    host_outputs: list[int]
+    first_divergence: int | None  # index of the first differing sample, None if all equal
+
+    def describe(self, run: PilRun) -> str:
+        index = self.first_divergence
+        if index is None:
+            return f"all {len(self.host_outputs)} samples equal"
+        return (f"sample {index} at {run.times[index]:.4f} s: setpoint {run.setpoints[index]}, measurement "
+                f"{run.measurements[index]}: firmware {run.outputs[index]}, host {self.host_outputs[index]}")
+
+
+def cross_check(run: PilRun) -> CrossCheck:
+    config_header, _ = build_firmware(run.scenario)
+    controller = host.HostPid(host.build(config_header), run.scenario.derived.params)
+    outputs = controller.steps(run.setpoints, run.measurements)
+    divergent = next((index for index, (a, b) in enumerate(zip(outputs, run.outputs)) if a != b), None)
+    if divergent is None and len(outputs) != len(run.outputs):
+        divergent = min(len(outputs), len(run.outputs))
+    return CrossCheck(outputs, divergent)
+
+
+@dataclass(frozen=True)
+class References:
+    """The same scenario sampled at T: the ideal floating-point loop and the host fixed-point loop."""
+
+    ideal: sim.Trajectory
+    fixed_point: sim.Trajectory
+
+
+def references(scenario: Scenario) -> References:
+    gains, limits = scenario.derived.config.gains, scenario.derived.config
+    setpoints = scenario.sampled(scenario.setpoint_at)
+    load = scenario.sampled(scenario.load_at)
+    ideal_controller = sim.FloatPid(gains.kp, gains.ki, gains.kd, gains.sample_period, limits.output_min,
+                                    limits.output_max, scenario.derived.max_i_term / 128)
+    # The firmware's first sample comes at its first timer tick, T after reset, with OCR1A at the minimum.
+    idle = (1, float(limits.output_min))
+    ideal = sim.closed_loop(ideal_controller.step, scenario.plant(), setpoints, load, quantise=False, idle=idle)
+    config_header, _ = build_firmware(scenario)
+    fixed_controller = host.HostPid(host.build(config_header), scenario.derived.params)
+    fixed = sim.closed_loop(fixed_controller.step, scenario.plant(), setpoints, load,
+                            measurement_limits=(0, ADC_FULL_SCALE), idle=idle)
+    return References(ideal, fixed)
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    value: float
+    limit: float
+    passed: bool
+    detail: str = ""
+
+
+def trajectory(run: PilRun) -> sim.Trajectory:
+    """The PIL run as a trajectory on the reference loops' sample grid (for metrics and plots)."""
+    return sim.Trajectory(run.scenario.sample_period, [float(s) for s in run.setpoints], run.plant_outputs,
+                          [float(u) for u in run.outputs])
+
+
+def step_segments(run: PilRun) -> list[tuple[float, int, int]]:
+    """(time, first sample, end sample) of each setpoint step, up to the next setpoint or load change."""
+    def first_sample_at(moment: float) -> int:
+        return next((index for index, when in enumerate(run.times) if when >= moment), len(run.times))
+
+    changes = sorted(moment for moment, _ in (*run.scenario.setpoints, *run.scenario.loads))
+    segments = []
+    for moment, _ in run.scenario.setpoints:
+        following = [change for change in changes if change > moment]
+        start = first_sample_at(moment)
+        end = first_sample_at(following[0]) if following else len(run.times)
+        if end - start > 1:
+            segments.append((moment, start, end))
+    return segments
+
+
+def recovery_time(run: PilRun) -> float | None:
+    """Seconds from the last load change until y stays within 2 % of the setpoint (or 1 count).
+
+    None without loads; infinite if y is still outside when the window ends.
+    """
+    if not run.scenario.loads:
+        return None
+    moment = run.scenario.loads[-1][0]
+    # Until the next setpoint change, which starts a step response of its own.
+    until = min([when for when, _ in run.scenario.setpoints if when > moment], default=math.inf)
+    after = [(when, y, setpoint) for when, y, setpoint in zip(run.times, run.plant_outputs, run.setpoints)
+             if moment <= when < until]
+    outside = [when for when, y, setpoint in after if abs(y - setpoint) > max(0.02 * abs(setpoint), 1.0)]
+    if outside and outside[-1] == after[-1][0]:
+        return math.inf
+    return (outside[-1] + run.scenario.sample_period - moment) if outside else 0.0
+
+
+def deviation(run: PilRun, reference: sim.Trajectory) -> float:
+    pairs = [(y, index) for y, index in zip(run.plant_outputs, run.reference_indices())
+             if index < len(reference.outputs)]
+    return max(abs(y - reference.outputs[index]) for y, index in pairs)
+
+
+def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
+    bounds = run.scenario.bounds
+    checks = [
+        Check("firmware outputs = host pid_step", 0.0 if checked.first_divergence is None else 1.0, 0.0,
+              checked.first_divergence is None, checked.describe(run)),
+        Check("missed samples (firmware overrun count)", run.overruns, 0, run.overruns == 0),
+        Check("CPU load of the busiest period", run.cpu_load, bounds["max_cpu_load"],
+              run.cpu_load <= min(1.0, bounds["max_cpu_load"]),
+              f"{max(run.busy_cycles, default=0)} of {run.period_cycles} cycles"),
+        Check("max |y PIL − y ideal float|", deviation(run, refs.ideal), bounds["max_deviation_from_ideal"],
+              deviation(run, refs.ideal) <= bounds["max_deviation_from_ideal"]),
+        Check("max |y PIL − y host fixed-point|", deviation(run, refs.fixed_point),
+              bounds["max_deviation_from_host"], deviation(run, refs.fixed_point) <= bounds["max_deviation_from_host"]),
+    ]
+    recovery = recovery_time(run)
+    if recovery is not None:
+        checks.append(Check(f"recovery after the load change at {run.scenario.loads[-1][0]:g} s", recovery,
+                            bounds["max_recovery_time"], recovery <= bounds["max_recovery_time"]))
+    path = trajectory(run)
+    for moment, start, end in step_segments(run):
+        metrics = path.metrics(start, end)
+        for name, value, bound in (("overshoot", metrics.overshoot, "max_overshoot"),
+                                   ("settling time", metrics.settling_time, "max_settling_time"),
+                                   ("steady-state error", metrics.steady_state_error, "max_steady_state_error")):
+            checks.append(Check(f"step at {moment:g} s: {name}", value, bounds[bound], value <= bounds[bound]))
+    return checks

@@ -1,0 +1,182 @@
+"""Processor-in-the-loop scenarios: a controller configuration, a plant, a schedule and bounds.
+
+One TOML file holds everything: the [pid], [output] and [target] tables of a
+controller configuration (see config.py), plus
+
+    [plant]                      kind = "first_order" | "second_order" | "integrator"
+                                 gain, time_constant, dead_time (first_order),
+                                 natural_frequency, damping (second_order)
+    [scenario]                   duration (s), setpoints = [[time, counts], ...],
+                                 loads = [[time, counts], ...] added to the plant input
+    [bounds]                     the pass/fail limits the report checks
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import config, factors
+from . import simulation as sim
+from .config import ConfigError
+
+CONTROLLER_TABLES = ("pid", "output", "target")
+
+_PLANT_KEYS: dict[str, tuple[str, ...]] = {
+    "first_order": ("gain", "time_constant", "dead_time"),
+    "second_order": ("gain", "natural_frequency", "damping"),
+    "integrator": ("gain",),
+}
+_OPTIONAL_PLANT_KEYS = {"dead_time", "damping"}
+
+#: Bound name -> (default, meaning); every bound is an upper limit.
+BOUNDS: dict[str, tuple[float, str]] = {
+    "max_deviation_from_ideal": (math.inf, "|y PIL − y ideal float loop|, counts"),
+    "max_deviation_from_host": (math.inf, "|y PIL − y host fixed-point loop|, counts"),
+    "max_overshoot": (math.inf, "overshoot of each setpoint step, fraction of the step"),
+    "max_settling_time": (math.inf, "2 % settling time of each setpoint step, s"),
+    "max_steady_state_error": (math.inf, "mean |error| over the last 10 % of each step, counts"),
+    "max_recovery_time": (math.inf, "after the last load change, s until |y − setpoint| stays within 2 %"),
+    "max_cpu_load": (1.0, "busiest sample period's CPU time, fraction of T"),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    text: str
+    derived: factors.Derived
+    plant_table: dict[str, float]
+    plant_kind: str
+    duration: float
+    setpoints: tuple[tuple[float, int], ...]
+    loads: tuple[tuple[float, float], ...]
+    bounds: dict[str, float]
+
+    @property
+    def sample_period(self) -> float:
+        return self.derived.config.gains.sample_period
+
+    @property
+    def samples(self) -> int:
+        return round(self.duration / self.sample_period)
+
+    def plant(self) -> sim.LinearPlant:
+        """A fresh plant, discretised at the sample period (the continuous model rides along)."""
+        table, period = self.plant_table, self.sample_period
+        makers: dict[str, Callable[[], sim.LinearPlant]] = {
+            "first_order": lambda: sim.first_order(table["gain"], table["time_constant"], period,
+                                                   table.get("dead_time", 0.0)),
+            "second_order": lambda: sim.second_order(table["gain"], table["natural_frequency"],
+                                                     table.get("damping", 0.0), period),
+            "integrator": lambda: sim.integrator(table["gain"], period),
+        }
+        return makers[self.plant_kind]()
+
+    def setpoint_at(self, time: float) -> int:
+        value = 0
+        for start, level in self.setpoints:
+            if start <= time:
+                value = level
+        return value
+
+    def load_at(self, time: float) -> float:
+        value = 0.0
+        for start, level in self.loads:
+            if start <= time:
+                value = level
+        return value
+
+    def sampled(self, schedule: Callable[[float], float]) -> list[float]:
+        return [schedule(index * self.sample_period) for index in range(self.samples)]
+
+
+def _number(table: dict[str, Any], key: str, field: str) -> float:
+    value = table.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(field, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _schedule(table: dict[str, Any], key: str, duration: float, limits: tuple[float, float]) -> tuple:
+    field = f"scenario.{key}"
+    entries = table.get(key, [])
+    if not isinstance(entries, list):
+        raise ConfigError(field, "must be a list of [time, value] pairs")
+    schedule = []
+    for index, entry in enumerate(entries):
+        if not (isinstance(entry, list) and len(entry) == 2):
+            raise ConfigError(f"{field}[{index}]", f"must be a [time, value] pair, got {entry!r}")
+        time = _number({"t": entry[0]}, "t", f"{field}[{index}] time")
+        value = _number({"v": entry[1]}, "v", f"{field}[{index}] value")
+        if not 0 <= time < duration:
+            raise ConfigError(f"{field}[{index}]", f"time {time:g} s is outside 0..{duration:g} s")
+        if schedule and time <= schedule[-1][0]:
+            raise ConfigError(f"{field}[{index}]", "times must increase")
+        if not limits[0] <= value <= limits[1]:
+            raise ConfigError(f"{field}[{index}]", f"value {value:g} is outside {limits[0]:g}..{limits[1]:g}")
+        schedule.append((time, value))
+    return tuple(schedule)
+
+
+def parse(text: str, path: Path) -> Scenario:
+    document = config.read_toml(text)
+    for key in document:
+        if key not in (*CONTROLLER_TABLES, "plant", "scenario", "bounds"):
+            raise ConfigError(key, "unknown key; allowed: pid, output, target, plant, scenario, bounds")
+    derived = factors.derive(config.from_document(
+        {key: document[key] for key in CONTROLLER_TABLES if key in document}, path.as_posix()))
+    period = derived.config.gains.sample_period
+
+    plant = document.get("plant", {})
+    kind = plant.get("kind")
+    if kind not in _PLANT_KEYS:
+        raise ConfigError("plant.kind", f"must be one of {', '.join(map(repr, _PLANT_KEYS))} (got {kind!r})")
+    plant_table: dict[str, float] = {}
+    for key in plant:
+        if key != "kind" and key not in _PLANT_KEYS[kind]:
+            raise ConfigError(f"plant.{key}", f"unknown key for a {kind} plant; allowed: {', '.join(_PLANT_KEYS[kind])}")
+    for key in _PLANT_KEYS[kind]:
+        if key in plant or key not in _OPTIONAL_PLANT_KEYS:
+            plant_table[key] = _number(plant, key, f"plant.{key}")
+    for key in ("time_constant", "natural_frequency"):
+        if key in plant_table and plant_table[key] <= 0:
+            raise ConfigError(f"plant.{key}", "must be > 0")
+    dead_time = plant_table.get("dead_time", 0.0)
+    if dead_time < 0 or not math.isclose(round(dead_time / period) * period, dead_time, abs_tol=1e-12):
+        raise ConfigError("plant.dead_time", f"must be a whole number of sample periods ({period:g} s)")
+
+    table = document.get("scenario", {})
+    for key in table:
+        if key not in ("duration", "setpoints", "loads"):
+            raise ConfigError(f"scenario.{key}", "unknown key; allowed: duration, setpoints, loads")
+    duration = _number(table, "duration", "scenario.duration")
+    if duration <= 0:
+        raise ConfigError("scenario.duration", "must be > 0 seconds")
+    # The demo app reads the setpoint with its 10-bit ADC.
+    setpoints = tuple((time, int(value)) for time, value in _schedule(table, "setpoints", duration, (0, 1023)))
+    if not setpoints:
+        raise ConfigError("scenario.setpoints", "give at least one [time, counts] step")
+    loads = _schedule(table, "loads", duration, (-1e6, 1e6))
+
+    bounds_table = document.get("bounds", {})
+    bounds = {}
+    for key, value in bounds_table.items():
+        if key not in BOUNDS:
+            raise ConfigError(f"bounds.{key}", f"unknown bound; allowed: {', '.join(BOUNDS)}")
+        bounds[key] = _number(bounds_table, key, f"bounds.{key}")
+    bounds = {key: bounds.get(key, default) for key, (default, _) in BOUNDS.items()}
+    return Scenario(path.stem, path, text, derived, plant_table, kind, duration, setpoints, loads, bounds)
+
+
+def load(path: Path | str) -> Scenario:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(str(path), f"cannot read: {error.strerror}") from None
+    return parse(text, path)
