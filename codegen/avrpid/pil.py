@@ -48,7 +48,7 @@ class PilRun:
     outputs: list[int] = field(default_factory=list)  # pid_step's results, as written to OCR1A
     plant_outputs: list[float] = field(default_factory=list)  # y at each measurement
     busy_cycles: list[int] = field(default_factory=list)  # awake cycles in each sample period
-    step_cycles: CallCycles = CallCycles(0, 0, 0, 0)
+    step_cycles: CallCycles = field(default_factory=lambda: CallCycles(0, 0, 0, 0))
     overruns: int = 0  # the firmware's own count of missed samples
     wall_seconds: float = 0.0
 

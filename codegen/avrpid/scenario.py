@@ -139,7 +139,8 @@ def parse(text: str, path: Path) -> Scenario:
     plant_table: dict[str, float] = {}
     for key in plant:
         if key != "kind" and key not in _PLANT_KEYS[kind]:
-            raise ConfigError(f"plant.{key}", f"unknown key for a {kind} plant; allowed: {', '.join(_PLANT_KEYS[kind])}")
+            allowed = ", ".join(_PLANT_KEYS[kind])
+            raise ConfigError(f"plant.{key}", f"unknown key for a {kind} plant; allowed: {allowed}")
     for key in _PLANT_KEYS[kind]:
         if key in plant or key not in _OPTIONAL_PLANT_KEYS:
             plant_table[key] = _number(plant, key, f"plant.{key}")
@@ -165,7 +166,7 @@ def parse(text: str, path: Path) -> Scenario:
 
     bounds_table = document.get("bounds", {})
     bounds = {}
-    for key, value in bounds_table.items():
+    for key in bounds_table:
         if key not in BOUNDS:
             raise ConfigError(f"bounds.{key}", f"unknown bound; allowed: {', '.join(BOUNDS)}")
         bounds[key] = _number(bounds_table, key, f"bounds.{key}")
