@@ -8,7 +8,7 @@ from pathlib import Path
 
 from invoke import Context, Exit, task
 
-from avrpid import avrbuild, cli, config, reports, toolchain
+from avrpid import avrbuild, cli, config, pil_report, reports, toolchain
 from avrpid.paths import BUILD, DEFAULT_CONFIG, REPO
 
 DEFAULT_HEADER = BUILD / "pid_config.h"
@@ -23,17 +23,19 @@ def _relative(path: Path) -> str:
 
 @task
 def setup(c: Context) -> None:
-    """Install the Debian AVR toolchain (gcc-avr avr-libc binutils-avr simavr libsimavr-dev) if any is missing."""
-    missing = toolchain.missing_packages()
+    """Install what is missing of the Debian AVR toolchain (gcc-avr avr-libc binutils-avr simavr
+    libsimavr-dev) and of chromium, which the report's browser test uses."""
+    everything = toolchain.PACKAGES + toolchain.BROWSER_PACKAGES
+    missing = toolchain.missing_packages(everything)
     if not missing:
-        print("AVR toolchain: complete")
+        print("AVR toolchain and chromium: complete")
         return
     if os.geteuid() != 0:
-        raise Exit(f"avrpid: missing {' '.join(missing)}; as root, run: {toolchain.APT_COMMAND}", code=2)
+        raise Exit(f"avrpid: missing {' '.join(missing)}; as root, run: {toolchain.SETUP_COMMAND}", code=2)
     environment = {"DEBIAN_FRONTEND": "noninteractive"}
     c.run("apt-get update -qq", env=environment)
-    c.run(f"apt-get install -y -qq {' '.join(toolchain.PACKAGES)}", env=environment)
-    still_missing = toolchain.missing_packages()
+    c.run(f"apt-get install -y -qq {' '.join(missing)}", env=environment)
+    still_missing = toolchain.missing_packages(everything)
     if still_missing:
         raise Exit(f"avrpid: apt-get finished but {' '.join(still_missing)} is still missing", code=1)
 
@@ -97,6 +99,57 @@ def build(c: Context, config_file: str = _relative(DEFAULT_CONFIG), optimisation
     _, size_text = reports.size_report(elf)
     print(size_text)
     cycles(c)
+
+
+def _scenarios(scenario: list[str]) -> list[Path]:
+    return [Path(path) for path in scenario] or pil_report.default_scenarios()
+
+
+def _run_scenarios(scenario: list[str]) -> list[pil_report.ScenarioResult]:
+    try:
+        return pil_report.run_all(_scenarios(scenario))
+    except config.ConfigError as error:
+        raise Exit(f"avrpid: error: {error}", code=2) from None
+
+
+@task(pre=[check_toolchain], iterable=["scenario"])
+def pil(c: Context, scenario: list[str] | None = None) -> None:
+    """Run the demo firmware in simavr against the scenarios' plants (default: firmware/scenarios/*.toml).
+
+    Fails unless the firmware's outputs equal pid_step on the host sample for sample and every bound holds.
+    Give --scenario PATH (repeatable) to run chosen scenario files.
+    """
+    results = _run_scenarios(scenario or [])
+    print(pil_report.summary(results))
+    print(f"-> {_relative(pil_report.write_json(results))}")
+    if not all(result.passed for result in results):
+        raise Exit("avrpid: PIL bounds failed", code=1)
+
+
+@task(pre=[check_toolchain], iterable=["scenario"])
+def report(c: Context, scenario: list[str] | None = None) -> None:
+    """Write build/reports/index.html: PIL step-response plots, bounds, factors, size and cycle tables."""
+    from avrpid import report_page  # matplotlib is the optional `plot` extra
+
+    results = _run_scenarios(scenario or [])
+    print(pil_report.summary(results))
+    cycle_rows, cycle_text = reports.cycle_report()
+    print(cycle_text)
+    demo = _demo(_relative(DEFAULT_CONFIG), "-Os")
+    size_rows, size_text = reports.size_report(demo)
+    print(size_text)
+    print(f"report: {_relative(report_page.build(results, cycle_rows, size_rows, demo))}")
+
+
+@task(pre=[check_toolchain])
+def bench(c: Context) -> None:
+    """Measure closed-loop steps per second (C batch, pure Python, simple-pid) and PIL speed against real time.
+
+    Wall-clock figures for this machine, written to build/reports/bench.json; no test depends on them.
+    """
+    from avrpid import bench as benchmarks
+
+    print(benchmarks.report())
 
 
 @task

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from avrpid import config, factors, host, model
+from avrpid import batch, config, factors, host, model
 from avrpid import simulation as sim
 from conftest import HostBuild
 
@@ -146,3 +146,28 @@ def test_plant_discretisation_is_exact() -> None:
     # Dead time delays the input by whole samples.
     delayed = sim.first_order(1.0, 1.0, 0.1, dead_time=0.3)
     assert [delayed.step(1.0) for _ in range(3)] == [0.0, 0.0, 0.0] and delayed.step(1.0) > 0
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda case: case.name)
+def test_batch_simulation_in_c_equals_the_python_loop(host_build: HostBuild, case: Case) -> None:
+    count = samples(case, LOAD_END + AFTER_LOAD)
+    load = [SATURATING_LOAD if samples(case, LOAD_START) <= index < samples(case, LOAD_END) else 0.0
+            for index in range(count)]
+    expected = sim.closed_loop(fixed_point(host_build, case.derived.params), case.fresh_plant(),
+                               [STEP] * count, load)
+    simulated = batch.run(batch.build(), case.derived.params, case.fresh_plant(), [round(STEP)] * count, load)
+    assert simulated.outputs == expected.outputs  # bit for bit: same arithmetic in the same order
+    assert simulated.controls == expected.controls
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda case: case.name)
+def test_continuous_plant_agrees_with_the_sampled_one(case: Case) -> None:
+    # Inputs changing on the sample grid: advancing by elapsed time must give the ZOH samples.
+    sampled, continuous = case.fresh_plant(), sim.ContinuousPlant(case.fresh_plant())
+    period = case.derived.config.gains.sample_period
+    for index in range(200):
+        plant_input = 300.0 * math.sin(index / 7.0)
+        continuous.advance_to(index * period)
+        assert math.isclose(continuous.output, sampled.output, rel_tol=1e-9, abs_tol=1e-9)
+        continuous.set_input(index * period, plant_input)
+        sampled.step(plant_input)

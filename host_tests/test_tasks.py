@@ -22,17 +22,17 @@ def test_host_build_reads_the_macros_of_the_generated_header(host_build: HostBui
 
 
 def test_setup_without_root_prints_the_apt_command_and_exits_2(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(toolchain, "missing_packages", lambda: ["simavr"])
+    monkeypatch.setattr(toolchain, "missing_packages", lambda packages=(): ["simavr"])
     monkeypatch.setattr(tasks.os, "geteuid", lambda: 1000)
     with pytest.raises(Exit) as raised:
         tasks.setup(Context())
     assert raised.value.code == 2
-    assert toolchain.APT_COMMAND in str(raised.value.message)
-    assert "apt-get install -y gcc-avr avr-libc binutils-avr simavr libsimavr-dev" in toolchain.APT_COMMAND
+    assert toolchain.SETUP_COMMAND in str(raised.value.message)
+    assert "apt-get install -y gcc-avr avr-libc binutils-avr simavr libsimavr-dev chromium" in toolchain.SETUP_COMMAND
 
 
 def test_toolchain_check_fails_with_the_install_command(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(toolchain, "missing_packages", lambda: ["gcc-avr"])
+    monkeypatch.setattr(toolchain, "missing_packages", lambda packages=(): ["gcc-avr"])
     with pytest.raises(Exit) as raised:
         tasks.check_toolchain(Context())
     assert raised.value.code == 2 and "missing: gcc-avr" in str(raised.value.message)

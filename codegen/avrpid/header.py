@@ -123,6 +123,10 @@ def write_if_changed(path: Path, text: str) -> bool:
     # Same directory, so os.replace is a rename on one file system: readers see old or new, never half.
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        # mkstemp creates the file 0600; give it the mode an ordinary write would, under the umask.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
         with os.fdopen(descriptor, "wb") as stream:
             stream.write(data)
             stream.flush()

@@ -23,7 +23,7 @@ _VARIANT_FLAGS: dict[str, tuple[list[str], list[str]]] = {
     "ubsan": (["-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all"], ["-fsanitize=undefined"]),
 }
 
-_API_CDEF = """
+API_CDEF = """
 typedef struct {
     int16_t p_factor;
     int16_t i_factor;
@@ -60,7 +60,7 @@ void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16
 """
 
 
-def _macro_names(*headers: Path) -> list[str]:
+def macro_names(*headers: Path) -> list[str]:
     """Object-like macros the headers define, except include guards."""
     names: list[str] = []
     for path in headers:
@@ -75,10 +75,10 @@ def build(config_header: Path, variant: Variant = "plain") -> ModuleType:
     compile_args, link_args = _VARIANT_FLAGS[variant]
     config_header = config_header.resolve()
     pid_header = INCLUDE / "pid.h"
-    macros = "".join(f"#define {name} ...\n" for name in _macro_names(pid_header, config_header))
+    macros = "".join(f"#define {name} ...\n" for name in macro_names(pid_header, config_header))
     return cbuild.build(
         f"_avrpid_host_{variant}",
-        _API_CDEF + macros,
+        API_CDEF + macros,
         _SOURCE,
         sources=LIBRARY_SOURCES,
         include_dirs=[INCLUDE, config_header.parent],

@@ -1,0 +1,29 @@
+/* Interface of batch.c, shared with the cffi cdef in batch.py. */
+#ifndef AVRPID_BATCH_H
+#define AVRPID_BATCH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "pid.h"
+
+enum { AVRPID_BATCH_MAX_STATES = 3, AVRPID_BATCH_MAX_DEAD_TIME = 256 };
+
+/* A linear plant discretised at T (zero-order hold), as avrpid.simulation.LinearPlant holds it. */
+typedef struct {
+    int states;
+    double a[3][3];
+    double b[3];
+    double c[3];
+    int dead_time_samples;
+    int16_t measurement_min;
+    int16_t measurement_max;
+} avrpid_plant_t;
+
+/* Closed loop for count samples, exactly as avrpid.simulation.closed_loop with quantise on:
+ * outputs[n] is y(n) before rounding, controls[n] the controller output. Returns 0, or -1
+ * for a plant beyond the limits above. */
+int avrpid_batch_run(pid_state_t *state, const avrpid_plant_t *plant, const int16_t *setpoints,
+                     const double *load, size_t count, double *outputs, int16_t *controls);
+
+#endif

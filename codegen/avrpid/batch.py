@@ -1,0 +1,81 @@
+"""Closed-loop simulation in C: pid.c and a linear plant stepped together, N samples per call."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import ModuleType
+
+from . import cbuild
+from . import simulation as sim
+from .host import API_CDEF, macro_names
+from .model import PidParams
+from .paths import INCLUDE, LIBRARY_SOURCES
+
+_HERE = Path(__file__).resolve().parent
+
+
+def build() -> ModuleType:
+    header = (_HERE / "batch.h").read_text()
+    declarations = "\n".join(line for line in header.splitlines()
+                             if not line.lstrip().startswith("#") and "enum" not in line)
+    cdef = API_CDEF.split("void avrpid_host_steps")[0] + declarations + "".join(
+        f"#define {name} ...\n" for name in ("AVRPID_BATCH_MAX_STATES", "AVRPID_BATCH_MAX_DEAD_TIME",
+                                             *macro_names(INCLUDE / "pid.h")))
+    return cbuild.build(
+        "_avrpid_batch",
+        cdef,
+        '#include "batch.h"',
+        sources=[*LIBRARY_SOURCES, _HERE / "batch.c"],
+        include_dirs=[INCLUDE, _HERE],
+        depends=[INCLUDE / "pid.h", _HERE / "batch.h"],
+        compile_args=["-O2"],
+        libraries=["m"],
+    )
+
+
+class BatchRun:
+    """One closed-loop simulation with its C buffers allocated; execute() runs it, trajectory() reads it."""
+
+    def __init__(self, module: ModuleType, params: PidParams, plant: sim.LinearPlant, setpoints: list[int],
+                 load: list[float] | None = None,
+                 measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX)) -> None:
+        ffi, self._lib = module.ffi, module.lib
+        self._plant = plant
+        states = len(plant.a)
+        self._description = ffi.new("avrpid_plant_t *")
+        self._description.states = states
+        for i in range(states):
+            for j in range(states):
+                self._description.a[i][j] = plant.a_discrete[i][j]
+            self._description.b[i] = plant.b_discrete[i]
+            self._description.c[i] = plant.c[i]
+        self._description.dead_time_samples = plant.dead_time_samples
+        self._description.measurement_min, self._description.measurement_max = measurement_limits
+        self._params = ffi.new("pid_params_t *", {
+            "p_factor": params.p_factor, "i_factor": params.i_factor, "d_factor": params.d_factor,
+            "output_min": params.output_min, "output_max": params.output_max, "max_i_term": params.max_i_term})
+        self._state = ffi.new("pid_state_t *")
+        self.count = len(setpoints)
+        self._setpoints = ffi.new("int16_t[]", setpoints)
+        self._load = ffi.new("double[]", load) if load is not None else ffi.NULL
+        self.outputs = ffi.new("double[]", self.count)
+        self.controls = ffi.new("int16_t[]", self.count)
+
+    def execute(self) -> None:
+        self._lib.pid_init(self._state, self._params)
+        if self._lib.avrpid_batch_run(self._state, self._description, self._setpoints, self._load, self.count,
+                                      self.outputs, self.controls):
+            raise ValueError(f"plant {self._plant.name!r} exceeds what the batch simulator holds")
+
+    def trajectory(self) -> sim.Trajectory:
+        return sim.Trajectory(self._plant.sample_period, [float(s) for s in self._setpoints],
+                              list(self.outputs), [float(u) for u in self.controls])
+
+
+def run(module: ModuleType, params: PidParams, plant: sim.LinearPlant, setpoints: list[int],
+        load: list[float] | None = None, measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX)
+        ) -> sim.Trajectory:
+    """What simulation.closed_loop gives for a HostPid with ``params``, computed in C."""
+    simulation = BatchRun(module, params, plant, setpoints, load, measurement_limits)
+    simulation.execute()
+    return simulation.trajectory()

@@ -1,0 +1,80 @@
+"""Run PIL scenarios with their cross-check, reference loops and bounds, and summarise them."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from . import pil, scenario
+from .paths import FIRMWARE, REPORTS
+
+SCENARIOS = FIRMWARE / "scenarios"
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    scenario: scenario.Scenario
+    run: pil.PilRun
+    cross: pil.CrossCheck
+    references: pil.References
+    checks: list[pil.Check]
+
+    @property
+    def passed(self) -> bool:
+        return all(check.passed for check in self.checks)
+
+
+def default_scenarios() -> list[Path]:
+    return sorted(SCENARIOS.glob("*.toml"))
+
+
+def run_scenario(path: Path, progress: TextIO | None = sys.stderr) -> ScenarioResult:
+    loaded = scenario.load(path)
+    run = pil.run(loaded, progress)
+    cross = pil.cross_check(run)
+    references = pil.references(loaded)
+    return ScenarioResult(loaded, run, cross, references, pil.evaluate(run, cross, references))
+
+
+def run_all(paths: Iterable[Path], progress: TextIO | None = sys.stderr) -> list[ScenarioResult]:
+    return [run_scenario(path, progress) for path in paths]
+
+
+def summary(results: list[ScenarioResult]) -> str:
+    lines = []
+    for result in results:
+        run = result.run
+        lines.append(
+            f"{'PASS' if result.passed else 'FAIL'} {result.scenario.name}: {len(run.outputs)} samples, "
+            f"{result.cross.describe(run)}; CPU load {100 * run.cpu_load:.2f} % "
+            f"({max(run.busy_cycles, default=0)} of {run.period_cycles} cycles), pid_step "
+            f"{run.step_cycles.minimum}-{run.step_cycles.maximum} cycles, {run.overruns} missed samples; "
+            f"{run.scenario.duration:g} s simulated in {run.wall_seconds:.2f} s ({run.realtime_factor:.0f}x real time)")
+        lines += [f"     {'ok  ' if check.passed else 'FAIL'} {check.name}: {check.value:.4g} "
+                  f"(bound {check.limit:g}){' ' + check.detail if check.detail else ''}"
+                  for check in result.checks]
+    return "\n".join(lines)
+
+
+def write_json(results: list[ScenarioResult]) -> Path:
+    REPORTS.mkdir(parents=True, exist_ok=True)
+    path = REPORTS / "pil.json"
+    path.write_text(json.dumps([{
+        "scenario": result.scenario.name,
+        "passed": result.passed,
+        "samples": len(result.run.outputs),
+        "cross_check": result.cross.describe(result.run),
+        "cpu_load": result.run.cpu_load,
+        "busiest_period_cycles": max(result.run.busy_cycles, default=0),
+        "period_cycles": result.run.period_cycles,
+        "pid_step_cycles": {"min": result.run.step_cycles.minimum, "max": result.run.step_cycles.maximum},
+        "missed_samples": result.run.overruns,
+        "realtime_factor": result.run.realtime_factor,
+        "checks": [{"name": check.name, "value": check.value, "bound": check.limit, "passed": check.passed}
+                   for check in result.checks],
+    } for result in results], indent=2, default=str) + "\n")
+    return path

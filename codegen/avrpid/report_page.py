@@ -1,0 +1,56 @@
+"""The self-contained HTML report: PIL plots, bounds, factors, size and cycle tables."""
+
+from __future__ import annotations
+
+import base64
+from pathlib import Path
+
+import jinja2
+
+from . import __version__, avrbuild, factors, header, plots, reports
+from .config import load as load_config
+from .paths import DEFAULT_CONFIG, REPORTS
+from .pil_report import ScenarioResult
+
+_environment = jinja2.Environment(
+    loader=jinja2.PackageLoader("avrpid", "templates"),
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+    autoescape=True,
+)
+
+
+def _encoded(path: Path) -> str:
+    return base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def build(results: list[ScenarioResult], cycle_rows: list[reports.CycleRow], size_rows: list[reports.SizeRow],
+          demo_elf: Path) -> Path:
+    """Write build/reports/index.html and the PNGs beside it; returns the page's path."""
+    REPORTS.mkdir(parents=True, exist_ok=True)
+    figures = [(result, _encoded(plots.scenario_figure(result, REPORTS / f"{result.scenario.name}.png")))
+               for result in results]
+    extra = [(f"{result.scenario.name}: integral limit on and off",
+              _encoded(plots.integral_limit_figure(result, REPORTS / f"{result.scenario.name}_integral_limit.png")))
+             for result in results if result.scenario.loads]
+    sections = avrbuild.section_sizes(demo_elf)
+    example_text = DEFAULT_CONFIG.read_text()
+    example_header = header.render(factors.derive(load_config(DEFAULT_CONFIG)), example_text)
+    page = _environment.get_template("report.html.j2").render(
+        version=__version__,
+        passed=all(result.passed for result in results),
+        results=results,
+        scenario_figures=figures,
+        extra_figures=extra,
+        cycle_rows=cycle_rows,
+        size_rows=size_rows,
+        anchors=reports.AVR221,
+        firmware_size=f"Demo firmware {demo_elf.name}: {sections.flash} bytes of flash "
+                      f"(text {sections.text}, data {sections.data}), {sections.ram} bytes of static RAM.",
+        example_config=example_text,
+        example_header=example_header,
+    )
+    path = REPORTS / "index.html"
+    header.write_if_changed(path, page)
+    return path
