@@ -22,7 +22,7 @@ from . import simulation as sim
 from .avrbuild import Target
 from .paths import BUILD
 from .scenario import Scenario
-from .simavr import CallCycles, SimulationError, _module
+from .simavr import CallCycles, SimulationError, driver
 
 AVCC_MILLIVOLTS = 5000
 ADC_FULL_SCALE = 1023
@@ -85,7 +85,7 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
     if scenario.derived.config.mcu != "atmega328p":
         raise SimulationError(f"{scenario.name}: the demo app and the PIL target ATmega328P")
     _, elf = build_firmware(scenario)
-    module = _module()
+    module = driver()
     ffi, lib = module.ffi, module.lib
     symbols = {name: symbol.address for name, symbol in avrbuild.symbols(elf).items()}
     f_cpu = scenario.derived.config.f_cpu
@@ -279,6 +279,7 @@ def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
         metrics = path.metrics(start, end)
         for name, value, bound in (("overshoot", metrics.overshoot, "max_overshoot"),
                                    ("settling time", metrics.settling_time, "max_settling_time"),
-                                   ("steady-state error", metrics.steady_state_error, "max_steady_state_error")):
+                                   ("steady-state error", metrics.steady_state_error, "max_steady_state_error"),
+                                   ("IAE", metrics.iae, "max_iae")):
             checks.append(Check(f"step at {moment:g} s: {name}", value, bounds[bound], value <= bounds[bound]))
     return checks

@@ -39,6 +39,7 @@ BOUNDS: dict[str, tuple[float, str]] = {
     "max_overshoot": (math.inf, "overshoot of each setpoint step, fraction of the step"),
     "max_settling_time": (math.inf, "2 % settling time of each setpoint step, s"),
     "max_steady_state_error": (math.inf, "mean |error| over the last 10 % of each step, counts"),
+    "max_iae": (math.inf, "integral of |error| over each step, counts·s"),
     "max_recovery_time": (math.inf, "after the last load change, s until |y − setpoint| stays within 2 %"),
     "max_cpu_load": (1.0, "busiest sample period's CPU time, fraction of T"),
 }

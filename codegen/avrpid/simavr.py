@@ -43,7 +43,8 @@ class SimulationError(RuntimeError):
     pass
 
 
-def _module() -> ModuleType:
+def driver() -> ModuleType:
+    """The compiled libsimavr driver (simavr_driver.c), built on first use."""
     toolchain.require()
     return cbuild.build(
         "_avrpid_simavr",
@@ -52,7 +53,7 @@ def _module() -> ModuleType:
         sources=[_HERE / "simavr_driver.c"],
         include_dirs=[_HERE],
         depends=[_HERE / "simavr_driver.h"],
-        compile_args=["-O2", "-Wno-conversion"],  # simavr's own headers are not -Wconversion clean
+        compile_args=["-O2"],
         libraries=["simavr"],
     )
 
@@ -75,7 +76,7 @@ class VectorRunner:
     """firmware/harness/vector_runner.c on one simulated core."""
 
     def __init__(self, target: Target) -> None:
-        module = _module()
+        module = driver()
         self._ffi, self._lib = module.ffi, module.lib
         self.target = target
         elf = avrbuild.vector_runner(target)

@@ -21,18 +21,23 @@
 typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 ? 1 : -1];
 
 #if PID_ASSEMBLY_STEP
-/* pid_step_avr.S addresses the state by these offsets. */
-#define PID_REQUIRE_OFFSET(field, offset) \
-    typedef char pid_requires_offset_##field[offsetof(pid_state_t, field) == (offset) ? 1 : -1]
-PID_REQUIRE_OFFSET(params, 0);
-PID_REQUIRE_OFFSET(integral, 14);
-PID_REQUIRE_OFFSET(integral_min, 18);
-PID_REQUIRE_OFFSET(total_below_min, 22);
-PID_REQUIRE_OFFSET(total_above_max, 26);
-PID_REQUIRE_OFFSET(last_measurement, 30);
-PID_REQUIRE_OFFSET(has_last_measurement, 32);
-typedef char pid_requires_params_size[sizeof(pid_params_t) == 14 ? 1 : -1];
-#endif
+/* pid_step_avr.S addresses the state by these offsets (its #defines at the top). */
+#define PID_REQUIRE_OFFSET(type, field, offset) \
+    typedef char pid_requires_##type##_##field[offsetof(type, field) == (offset) ? 1 : -1]
+PID_REQUIRE_OFFSET(pid_params_t, p_factor, 0);
+PID_REQUIRE_OFFSET(pid_params_t, i_factor, 2);
+PID_REQUIRE_OFFSET(pid_params_t, d_factor, 4);
+PID_REQUIRE_OFFSET(pid_params_t, output_min, 6);
+PID_REQUIRE_OFFSET(pid_params_t, output_max, 8);
+PID_REQUIRE_OFFSET(pid_params_t, max_i_term, 10);
+PID_REQUIRE_OFFSET(pid_state_t, params, 0);
+PID_REQUIRE_OFFSET(pid_state_t, integral, 14);
+PID_REQUIRE_OFFSET(pid_state_t, integral_min, 18);
+PID_REQUIRE_OFFSET(pid_state_t, total_below_min, 22);
+PID_REQUIRE_OFFSET(pid_state_t, total_above_max, 26);
+PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 30);
+PID_REQUIRE_OFFSET(pid_state_t, has_last_measurement, 32);
+#else
 
 /*
  * Stops gcc from carrying values loaded before this point past it. Without it,
@@ -45,7 +50,6 @@ typedef char pid_requires_params_size[sizeof(pid_params_t) == 14 ? 1 : -1];
 #define PID_COMPILER_BARRIER() ((void)0)
 #endif
 
-#if !PID_ASSEMBLY_STEP
 /* Top byte of a two's complement int32: its sign and the seven bits below. */
 static uint8_t top_byte(uint32_t value)
 {
