@@ -239,11 +239,15 @@ def from_document(document: dict[str, Any], source: str) -> Config:
     return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu)
 
 
+def read_file(path: Path) -> str:
+    """The text of a configuration or scenario file; an unreadable one is a ConfigError."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(str(path), f"cannot read: {error.strerror}") from None
+
+
 def load(path: Path | str) -> Config:
     """Read and validate the configuration file at ``path``."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ConfigError(str(path), f"cannot read: {error.strerror}") from None
-    return parse(text, path.as_posix())
+    return parse(read_file(path), path.as_posix())

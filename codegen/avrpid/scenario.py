@@ -45,6 +45,11 @@ BOUNDS: dict[str, tuple[float, str]] = {
 }
 
 
+def _level_at(schedule: tuple[tuple[float, float], ...], time: float) -> float:
+    """The value of a step schedule at ``time``: its last entry at or before it, 0 before the first."""
+    return next((level for start, level in reversed(schedule) if start <= time), 0)
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -79,18 +84,10 @@ class Scenario:
         return makers[self.plant_kind]()
 
     def setpoint_at(self, time: float) -> int:
-        value = 0
-        for start, level in self.setpoints:
-            if start <= time:
-                value = level
-        return value
+        return int(_level_at(self.setpoints, time))
 
     def load_at(self, time: float) -> float:
-        value = 0.0
-        for start, level in self.loads:
-            if start <= time:
-                value = level
-        return value
+        return _level_at(self.loads, time)
 
     def sampled(self, schedule: Callable[[float], float]) -> list[float]:
         return [schedule(index * self.sample_period) for index in range(self.samples)]
@@ -177,8 +174,4 @@ def parse(text: str, path: Path) -> Scenario:
 
 def load(path: Path | str) -> Scenario:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ConfigError(str(path), f"cannot read: {error.strerror}") from None
-    return parse(text, path)
+    return parse(config.read_file(path), path)
