@@ -186,6 +186,9 @@ int avrpid_pil_run(avrpid_pil_t *pil, avr_cycle_count_t until)
         call_timer_after(&pil->step, avr);
         if (asleep) {
             pil->sleeping += avr->cycle - before;
+        } else if (avr->state == cpu_Sleeping) {
+            /* simavr runs the 1-cycle SLEEP and the first stretch of sleep in one call. */
+            pil->sleeping += avr->cycle - before - 1;
         }
         if (state == cpu_Done || state == cpu_Crashed) {
             return AVRPID_PIL_STOPPED;

@@ -37,7 +37,7 @@ typedef struct {
     int event;
     uint8_t adc_channel;          /* channel of the last conversion start */
     uint16_t pwm_value;           /* OCR1A after the last write */
-    avr_cycle_count_t sleeping;   /* cycles the core spent asleep, in total */
+    avr_cycle_count_t sleeping;   /* cycles the core spent asleep, in total (wake-up latency included) */
     avrpid_call_timer_t step;     /* pid_step's calls */
     avr_irq_t *adc[8];
 } avrpid_pil_t;

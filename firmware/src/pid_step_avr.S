@@ -131,10 +131,10 @@ pid_step:
     tst  r24
     brne 2f
     movw r22, r20
-2:  std  Z+LAST_MEASUREMENT, r20
-    std  Z+LAST_MEASUREMENT+1, r21
     ldi  r24, 1
     std  Z+HAS_LAST, r24
+2:  std  Z+LAST_MEASUREMENT, r20
+    std  Z+LAST_MEASUREMENT+1, r21
     clr  r25
     sbrc r23, 7
     com  r25
@@ -143,17 +143,24 @@ pid_step:
     sbc  r25, r27
     clr  zero
 
-    /* integral = clamp(integral + I·e, −M, M); an increment outside ±2^29 saturates by its sign. */
+    /*
+     * integral = clamp(integral + I·e, −M, M); an increment outside ±2^29 saturates by its sign.
+     * The old integral is within ±M, so only the limit on the increment's side can be crossed.
+     */
     ldd  r20, Z+I_FACTOR
     ldd  r21, Z+I_FACTOR+1
     MULTIPLY_FACTOR r20, r21, r18, r19, r26, r14, r15, r16, r17
+    mov  r21, r17
     BRANCH_UNLESS_WITHIN_2_29 r17, r20, 5f
     ADD32 INTEGRAL, r14, r15, r16, r17
+    sbrc r21, 7
+    rjmp 9f
     COMPARE32 MAX_I_TERM, r14, r15, r16, r17
     brge 6f
-    COMPARE32 INTEGRAL_MIN, r14, r15, r16, r17
-    brlt 7f
     rjmp 8f
+9:  COMPARE32 INTEGRAL_MIN, r14, r15, r16, r17
+    brge 8f
+    rjmp 7f
 5:  sbrs r17, 7
     rjmp 6f
 7:  LOAD32 INTEGRAL_MIN, r14, r15, r16, r17
