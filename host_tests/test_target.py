@@ -117,4 +117,6 @@ def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path
     assert rows[0].pid_step == nm_size  # the disassembly-based size agrees with the symbol table
     assert rows[0].with_helpers == rows[0].pid_step + sum(rows[0].helpers.values())
     assert all(name.startswith("__") for row in rows for name in row.helpers)
+    # 14 bytes of pid_params_t, integral and three derived int32 limits, the last measurement and its flag.
+    assert {row.state_ram for row in rows} == {14 + 4 * 4 + 2 + 1}
     assert "demo firmware" in text and (REPORTS / "size.json").exists()

@@ -47,6 +47,7 @@ class SizeRow:
     pid_step: int
     with_helpers: int
     helpers: dict[str, int]
+    state_ram: int  # bytes of one pid_state_t (it holds its own copy of pid_params_t)
 
 
 def is_gated(target: str) -> bool:
@@ -77,9 +78,12 @@ def measure_cycles(target: Target) -> CycleRow:
 
 
 def measure_size(target: Target) -> SizeRow:
-    closure = avrbuild.function_closure(avrbuild.vector_runner(target), "pid_step")
+    elf = avrbuild.vector_runner(target)
+    closure = avrbuild.function_closure(elf, "pid_step")
     helpers = {name: size for name, size in sorted(closure.items()) if name != "pid_step"}
-    return SizeRow(target.label, target.flags, closure["pid_step"], sum(closure.values()), helpers)
+    # The vector runner's one controller is a static pid_state_t: its symbol size is the type's.
+    state_ram = avrbuild.symbols(elf)["controller"].size
+    return SizeRow(target.label, target.flags, closure["pid_step"], sum(closure.values()), helpers, state_ram)
 
 
 def _write_json(name: str, rows: list) -> Path:
@@ -112,8 +116,8 @@ def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
     path = _write_json("size.json", rows)
     sections = avrbuild.section_sizes(demo_elf)
     table = _table(
-        ["target", "pid_step", "+ helpers", "helpers", "AVR221 (+ helpers)"],
-        [[row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-",
+        ["target", "pid_step", "+ helpers", "helpers", "RAM/controller", "AVR221 (+ helpers)"],
+        [[row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-", str(row.state_ram),
           f"{AVR221[row.flags].bytes_alone} ({AVR221[row.flags].bytes_with_helpers})"
           if AVR221[row.flags].bytes_alone else "-"]
          for row in rows],
