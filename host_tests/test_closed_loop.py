@@ -73,9 +73,7 @@ def fixed_point(build: HostBuild, parameters: model.PidParams) -> sim.Controller
 
 
 def floating_point(derived: factors.Derived) -> sim.Controller:
-    gains, limits = derived.config.gains, derived.config
-    return sim.FloatPid(gains.kp, gains.ki, gains.kd, gains.sample_period, limits.output_min,
-                        limits.output_max, derived.max_i_term / model.SCALING_FACTOR).step
+    return derived.ideal_controller().step
 
 
 def samples(case: Case, seconds: float) -> int:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from .config import INT16_MAX, Config, ConfigError
 from .model import MAX_I_TERM_LIMIT, SCALING_FACTOR, PidParams
+from .simulation import FloatPid
 
 #: Above this relative quantisation error a factor earns a warning.
 WARN_RELATIVE_ERROR = 0.01
@@ -56,6 +57,12 @@ class Derived:
     def params(self) -> PidParams:
         p, i, d = (factor.value for factor in self.factors)
         return PidParams(p, i, d, self.config.output_min, self.config.output_max, self.max_i_term)
+
+    def ideal_controller(self) -> FloatPid:
+        """The floating-point PID with these physical gains and limits, before any quantisation."""
+        gains, config = self.config.gains, self.config
+        return FloatPid(gains.kp, gains.ki, gains.kd, gains.sample_period, config.output_min, config.output_max,
+                        self.max_i_term / SCALING_FACTOR)
 
     @property
     def max_sum_error(self) -> int:

@@ -20,6 +20,7 @@ from typing import TextIO
 from . import avrbuild, header, host
 from . import simulation as sim
 from .avrbuild import Target
+from .model import PidParams
 from .paths import BUILD
 from .scenario import Scenario
 from .simavr import CallCycles, SimulationError, driver
@@ -42,6 +43,7 @@ def adc_reading(plant_output: float) -> int:
 class PilRun:
     scenario: Scenario
     f_cpu: int
+    config_header: Path  # the pid_config.h the firmware was built from; host replays use it too
     times: list[float] = field(default_factory=list)  # each controller sample: when OCR1A was written
     setpoints: list[int] = field(default_factory=list)  # as the firmware read them (ADC0)
     measurements: list[int] = field(default_factory=list)  # as the firmware read them (ADC1)
@@ -84,7 +86,7 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
     """Run ``scenario`` on the firmware; every sample the firmware takes is recorded."""
     if scenario.derived.config.mcu != "atmega328p":
         raise SimulationError(f"{scenario.name}: the demo app and the PIL target ATmega328P")
-    _, elf = build_firmware(scenario)
+    config_header, elf = build_firmware(scenario)
     module = driver()
     ffi, lib = module.ffi, module.lib
     symbols = {name: symbol.address for name, symbol in avrbuild.symbols(elf).items()}
@@ -98,7 +100,7 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
     def read_int16(name: str) -> int:
         return int.from_bytes(bytes(ffi.buffer(avr.data + symbols[name], 2)), "little", signed=True)
 
-    result = PilRun(scenario, f_cpu)
+    result = PilRun(scenario, f_cpu, config_header)
     plant = sim.ContinuousPlant(scenario.plant())
     end = round(scenario.duration * f_cpu)
     # The load changes are moments the plant's input changes without the firmware doing anything.
@@ -167,9 +169,13 @@ class CrossCheck:
                 f"{run.measurements[index]}: firmware {run.outputs[index]}, host {self.host_outputs[index]}")
 
 
+def host_controller(run: PilRun, params: PidParams | None = None) -> host.HostPid:
+    """pid_step on the host, built against the run's header, with its parameters unless others are given."""
+    return host.HostPid(host.build(run.config_header), params or run.scenario.derived.params)
+
+
 def cross_check(run: PilRun) -> CrossCheck:
-    config_header, _ = build_firmware(run.scenario)
-    controller = host.HostPid(host.build(config_header), run.scenario.derived.params)
+    controller = host_controller(run)
     outputs = controller.steps(run.setpoints, run.measurements)
     divergent = next((index for index, (a, b) in enumerate(zip(outputs, run.outputs)) if a != b), None)
     if divergent is None and len(outputs) != len(run.outputs):
@@ -185,20 +191,25 @@ class References:
     fixed_point: sim.Trajectory
 
 
-def references(scenario: Scenario) -> References:
-    gains, limits = scenario.derived.config.gains, scenario.derived.config
-    setpoints = scenario.sampled(scenario.setpoint_at)
-    load = scenario.sampled(scenario.load_at)
-    ideal_controller = sim.FloatPid(gains.kp, gains.ki, gains.kd, gains.sample_period, limits.output_min,
-                                    limits.output_max, scenario.derived.max_i_term / 128)
+def host_loop(run: PilRun, params: PidParams | None = None) -> sim.Trajectory:
+    """The run's scenario sampled at T with pid_step on the host, measuring as the 10-bit ADC does."""
+    scenario = run.scenario
+    return sim.closed_loop(host_controller(run, params).step, scenario.plant(), scenario.sampled(scenario.setpoint_at),
+                           scenario.sampled(scenario.load_at), measurement_limits=(0, ADC_FULL_SCALE),
+                           idle=_idle(scenario))
+
+
+def _idle(scenario: Scenario) -> tuple[int, float]:
     # The firmware's first sample comes at its first timer tick, T after reset, with OCR1A at the minimum.
-    idle = (1, float(limits.output_min))
-    ideal = sim.closed_loop(ideal_controller.step, scenario.plant(), setpoints, load, quantise=False, idle=idle)
-    config_header, _ = build_firmware(scenario)
-    fixed_controller = host.HostPid(host.build(config_header), scenario.derived.params)
-    fixed = sim.closed_loop(fixed_controller.step, scenario.plant(), setpoints, load,
-                            measurement_limits=(0, ADC_FULL_SCALE), idle=idle)
-    return References(ideal, fixed)
+    return 1, float(scenario.derived.config.output_min)
+
+
+def references(run: PilRun) -> References:
+    scenario = run.scenario
+    ideal = sim.closed_loop(scenario.derived.ideal_controller().step, scenario.plant(),
+                            scenario.sampled(scenario.setpoint_at), scenario.sampled(scenario.load_at),
+                            quantise=False, idle=_idle(scenario))
+    return References(ideal, host_loop(run))
 
 
 @dataclass(frozen=True)
@@ -258,6 +269,7 @@ def deviation(run: PilRun, reference: sim.Trajectory) -> float:
 
 def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
     bounds = run.scenario.bounds
+    from_ideal, from_host = deviation(run, refs.ideal), deviation(run, refs.fixed_point)
     checks = [
         Check("firmware outputs = host pid_step", 0.0 if checked.first_divergence is None else 1.0, 0.0,
               checked.first_divergence is None, checked.describe(run)),
@@ -265,10 +277,10 @@ def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
         Check("CPU load of the busiest period", run.cpu_load, bounds["max_cpu_load"],
               run.cpu_load <= min(1.0, bounds["max_cpu_load"]),
               f"{max(run.busy_cycles, default=0)} of {run.period_cycles} cycles"),
-        Check("max |y PIL − y ideal float|", deviation(run, refs.ideal), bounds["max_deviation_from_ideal"],
-              deviation(run, refs.ideal) <= bounds["max_deviation_from_ideal"]),
-        Check("max |y PIL − y host fixed-point|", deviation(run, refs.fixed_point),
-              bounds["max_deviation_from_host"], deviation(run, refs.fixed_point) <= bounds["max_deviation_from_host"]),
+        Check("max |y PIL − y ideal float|", from_ideal, bounds["max_deviation_from_ideal"],
+              from_ideal <= bounds["max_deviation_from_ideal"]),
+        Check("max |y PIL − y host fixed-point|", from_host, bounds["max_deviation_from_host"],
+              from_host <= bounds["max_deviation_from_host"]),
     ]
     recovery = recovery_time(run)
     if recovery is not None:

@@ -36,7 +36,7 @@ def run_scenario(path: Path, progress: TextIO | None = sys.stderr) -> ScenarioRe
     loaded = scenario.load(path)
     run = pil.run(loaded, progress)
     cross = pil.cross_check(run)
-    references = pil.references(loaded)
+    references = pil.references(run)
     return ScenarioResult(loaded, run, cross, references, pil.evaluate(run, cross, references))
 
 

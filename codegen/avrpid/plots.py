@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from . import host, model, pil
+from . import model, pil
 from . import simulation as sim
 from .pil_report import ScenarioResult
 
@@ -78,16 +78,11 @@ def integral_limit_figure(result: ScenarioResult, path: Path) -> Path:
     pyplot = _pyplot()
     loaded = result.scenario
     setpoints = loaded.sampled(loaded.setpoint_at)
-    load = loaded.sampled(loaded.load_at)
-    config_header, _ = pil.build_firmware(loaded)
-    module = host.build(config_header)
     figure, (response, control) = pyplot.subplots(2, 1, figsize=(10, 6), sharex=True)
-    cases = (("integral limited to the output range (default)", loaded.derived.params, "tab:blue"),
-             ("AVR221-sized integral limit", dataclasses.replace(loaded.derived.params,
-                                                                 max_i_term=model.MAX_I_TERM_LIMIT), "tab:orange"))
-    for label, parameters, colour in cases:
-        trajectory = sim.closed_loop(host.HostPid(module, parameters).step, loaded.plant(), setpoints, load,
-                                     measurement_limits=(0, pil.ADC_FULL_SCALE), idle=(1, 0.0))
+    cases = (("integral limited to the output range (default)", result.references.fixed_point, "tab:blue"),
+             ("AVR221-sized integral limit", pil.host_loop(result.run, dataclasses.replace(
+                 loaded.derived.params, max_i_term=model.MAX_I_TERM_LIMIT)), "tab:orange"))
+    for label, trajectory, colour in cases:
         response.plot(_times(trajectory), trajectory.outputs, color=colour, label=label)
         control.step(_times(trajectory), trajectory.controls, where="post", color=colour)
     times = [index * loaded.sample_period for index in range(loaded.samples)]

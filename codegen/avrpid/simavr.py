@@ -80,8 +80,9 @@ class VectorRunner:
         self._ffi, self._lib = module.ffi, module.lib
         self.target = target
         elf = avrbuild.vector_runner(target)
-        self._symbols = {name: symbol.address for name, symbol in avrbuild.symbols(elf).items()}
-        self.batch = avrbuild.symbols(elf)["runner_outputs"].size // 2
+        symbols = avrbuild.symbols(elf)
+        self._symbols = {name: symbol.address for name, symbol in symbols.items()}
+        self.batch = symbols["runner_outputs"].size // 2
         self._avr = self._lib.avrpid_sim_load(str(elf).encode(), target.mcu.encode(), target.f_cpu)
         if self._avr == self._ffi.NULL:
             raise SimulationError(f"libsimavr could not load {elf} as {target.mcu}")

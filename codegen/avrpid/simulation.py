@@ -48,6 +48,18 @@ def zero_order_hold(a: Matrix, b: list[float], duration: float) -> tuple[Matrix,
     return [row[:size] for row in exponential[:size]], [row[size] for row in exponential[:size]]
 
 
+def held(a_hold: Matrix, b_hold: list[float], state: list[float], plant_input: float) -> list[float]:
+    """The state after holding ``plant_input`` over a span whose ZOH matrices are a_hold, b_hold.
+
+    The order of operations is part of the contract: avrpid.batch repeats it in C to the bit.
+    """
+    return [sum(a * x for a, x in zip(row, state)) + b * plant_input for row, b in zip(a_hold, b_hold)]
+
+
+def output_of(c: list[float], state: list[float]) -> float:
+    return sum(gain * value for gain, value in zip(c, state))
+
+
 @dataclass
 class LinearPlant:
     """dx/dt = A x + B (u + load), y = C x, with u held for T and an optional input dead time."""
@@ -70,14 +82,13 @@ class LinearPlant:
 
     @property
     def output(self) -> float:
-        return sum(gain * value for gain, value in zip(self.c, self.state))
+        return output_of(self.c, self.state)
 
     def step(self, plant_input: float) -> float:
         """Apply ``plant_input`` for one sample period; return the output at the next sample."""
         self._pipeline.append(plant_input)
         applied = self._pipeline.popleft()
-        self.state = [sum(a * x for a, x in zip(row, self.state)) + b * applied
-                      for row, b in zip(self.a_discrete, self.b_discrete)]
+        self.state = held(self.a_discrete, self.b_discrete, self.state, applied)
         return self.output
 
 
@@ -100,7 +111,7 @@ class ContinuousPlant:
 
     @property
     def output(self) -> float:
-        return sum(gain * value for gain, value in zip(self.model.c, self.state))
+        return output_of(self.model.c, self.state)
 
     def set_input(self, time: float, plant_input: float) -> None:
         """From ``time`` on the plant's input is ``plant_input`` (it arrives after the dead time)."""
@@ -114,8 +125,7 @@ class ContinuousPlant:
         if key not in self._holds:
             self._holds[key] = zero_order_hold(self.model.a, self.model.b, duration)
         a_hold, b_hold = self._holds[key]
-        self.state = [sum(a * x for a, x in zip(row, self.state)) + b * self.input
-                      for row, b in zip(a_hold, b_hold)]
+        self.state = held(a_hold, b_hold, self.state, self.input)
 
     def advance_to(self, time: float) -> None:
         while self._pending and self._pending[0][0] <= time:
