@@ -76,19 +76,21 @@ def size(c: Context, config_file: str = _relative(DEFAULT_CONFIG)) -> None:
 
 @task(pre=[check_toolchain])
 def cycles(c: Context, check: bool = False) -> None:
-    """Print exact simavr cycles per pid_step call for every report build, also as JSON.
+    """Print exact simavr cycles per pid_step call for every report configuration and build, also as JSON.
 
-    The builds: ATmega328P -Os/-O2 with the assembly kernel and with the portable C, and ATtiny85 -Os.
-    With --check, fail unless every build is bit-exact and every gated build (all but the portable C
-    at -O2) is no slower than AVR221 at the same flags.
+    The budget configuration (firmware/config/default.toml: PID, output limits, clamping) runs on
+    ATmega328P -Os/-O2 with the assembly kernel and with the portable C, and on ATtiny85 -Os; the same
+    loop with every feature on, and as a PI, on ATmega328P -Os. With --check, fail unless every build
+    is bit-exact, every gated cycle budget of issue 3 holds, and pid_step with its helpers fits 420 bytes.
     """
     rows, text = reports.cycle_report()
     print(text)
     if check:
-        failures = reports.budget_failures(rows)
+        size_rows, _ = reports.size_report(_demo(_relative(DEFAULT_CONFIG), "-Os"))
+        failures = reports.budget_failures(rows) + reports.size_failures(size_rows)
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
-        print("cycle check: every build bit-exact; every gated build within AVR221's worst case")
+        print("cycle check: every build bit-exact; every gated cycle and byte budget met")
 
 
 @task(pre=[check_toolchain])

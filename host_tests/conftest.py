@@ -1,4 +1,4 @@
-"""Shared fixtures: the generated example header, host builds of pid.c, and simavr runners."""
+"""Shared fixtures: generated headers, host builds of pid.c, and simavr runners, per layout."""
 
 from __future__ import annotations
 
@@ -11,13 +11,17 @@ from typing import NamedTuple
 
 import pytest
 
-from avrpid import avrbuild, cli, host, simavr
+from avrpid import avrbuild, cli, header, host, simavr
+from avrpid.avrbuild import Target
+from avrpid.model import Layout
 from avrpid.paths import BUILD, DEFAULT_CONFIG
 
 #: "full" is what CI runs; "quick" (invoke test --quick) is for editing sessions.
 PROFILE = os.environ.get("AVRPID_TEST_PROFILE", "full")
-#: Random controller steps each property test must reach per build in the full profile.
+#: Random controller steps each build must be checked on in the full profile: the example's layout
+#: (what the budgets are measured on) gets the most; every other layout at least the second figure.
 REQUIRED_RANDOM_STEPS = 100_000
+REQUIRED_LAYOUT_STEPS = 10_000
 
 random_steps: Counter[str] = Counter()
 
@@ -29,10 +33,16 @@ def pytest_report_header() -> str:
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     # The requirement is a count of steps actually checked, so a silently shrunken run fails.
     if PROFILE == "full" and exitstatus == 0:
-        short = {build: count for build, count in random_steps.items() if count < REQUIRED_RANDOM_STEPS}
+        short = {build: count for build, count in random_steps.items() if count < required_steps(build)}
         if short:
-            print(f"\nrandom steps below {REQUIRED_RANDOM_STEPS}: {short}")
+            print(f"\nrandom steps below the required {REQUIRED_RANDOM_STEPS} (example) or "
+                  f"{REQUIRED_LAYOUT_STEPS} (other layouts): {short}")
             session.exitstatus = 1
+
+
+def required_steps(build: str) -> int:
+    other_layout = any(build.endswith(f"-{name}") for name in LAYOUT_CONFIGS)
+    return REQUIRED_LAYOUT_STEPS if other_layout else REQUIRED_RANDOM_STEPS
 
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
@@ -41,26 +51,82 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
             f"{build} {count}" for build, count in sorted(random_steps.items())))
 
 
+#: Configurations whose layouts (scaling and features) the bit-exactness tests cover besides the
+#: shipped example: every feature, both directions, each scaling shape.
+LAYOUT_CONFIGS = {path.stem: path for path in sorted((Path(__file__).parent / "configs").glob("*.toml"))}
+#: Where each extra layout runs in simavr: the 328P's shipped path, its portable C, and a core without MUL.
+LAYOUT_TARGETS = (Target("atmega328p", "-Os"), Target("atmega328p", "-Os", portable_c=True),
+                  Target("attiny85", "-Os"))
+
+
+def generated_header(name: str, config: Path) -> Path:
+    output = BUILD / "test" / name / "pid_config.h"
+    cli.generate(config, output)
+    return output
+
+
+def build_for(name: str, toml_text: str, variant: host.Variant = "plain") -> HostBuild:
+    """pid.c on the host in the layout that the configuration ``toml_text`` generates."""
+    source = BUILD / "test" / "configs" / name / "config.toml"
+    source.parent.mkdir(parents=True, exist_ok=True)
+    if not source.exists() or source.read_text() != toml_text:
+        source.write_text(toml_text)
+    config_header = generated_header(f"configs/{name}", source)
+    return HostBuild(f"host-{variant}-{name}", host.build(config_header, variant), header.read_layout(config_header),
+                     config_header)
+
+
 @pytest.fixture(scope="session")
 def example_header() -> Path:
     """pid_config.h generated from the shipped example configuration."""
-    output = BUILD / "test" / "pid_config.h"
-    cli.generate(DEFAULT_CONFIG, output)
-    return output
+    return generated_header("default", DEFAULT_CONFIG)
+
+
+@pytest.fixture(scope="session")
+def avr221_header() -> Path:
+    """A layout with AVR221's own scaling (factors x 128, integral in 1/128 counts), for hand-worked values."""
+    return generated_header("full_range", LAYOUT_CONFIGS["full_range"])
 
 
 class HostBuild(NamedTuple):
     name: str
     module: ModuleType
+    layout: Layout
+    config_header: Path
 
 
 @pytest.fixture(scope="session", params=["plain", "ubsan"])
 def host_build(request: pytest.FixtureRequest, example_header: Path) -> HostBuild:
     """pid.c compiled for the host, plainly and with UBSan (any undefined behaviour aborts)."""
-    return HostBuild(f"host-{request.param}", host.build(example_header, request.param))
+    return HostBuild(f"host-{request.param}", host.build(example_header, request.param),
+                     header.read_layout(example_header), example_header)
+
+
+@pytest.fixture(scope="session")
+def avr221_build(avr221_header: Path) -> HostBuild:
+    return HostBuild("host-avr221", host.build(avr221_header, "ubsan"), header.read_layout(avr221_header),
+                     avr221_header)
+
+
+@pytest.fixture(scope="session", ids=lambda case: f"{case[0]}-{case[1]}",
+                params=[(name, variant) for name in LAYOUT_CONFIGS for variant in ("plain", "ubsan")])
+def layout_build(request: pytest.FixtureRequest) -> HostBuild:
+    """pid.c on the host in each extra layout, plainly and with UBSan."""
+    name, variant = request.param
+    config_header = generated_header(name, LAYOUT_CONFIGS[name])
+    return HostBuild(f"host-{variant}-{name}", host.build(config_header, variant), header.read_layout(config_header),
+                     config_header)
 
 
 @pytest.fixture(scope="session", params=avrbuild.REPORT_TARGETS, ids=lambda target: target.slug)
-def vector_runner(request: pytest.FixtureRequest) -> Iterator[simavr.VectorRunner]:
-    """pid.c on a simulated AVR core, one per report target."""
-    yield simavr.VectorRunner(request.param)
+def vector_runner(request: pytest.FixtureRequest, example_header: Path) -> Iterator[simavr.VectorRunner]:
+    """pid.c on a simulated AVR core, one per report target, in the example's layout."""
+    yield simavr.VectorRunner(request.param, example_header)
+
+
+@pytest.fixture(scope="session", params=[(name, target) for name in LAYOUT_CONFIGS for target in LAYOUT_TARGETS],
+                ids=lambda case: f"{case[0]}-{case[1].slug}")
+def layout_runner(request: pytest.FixtureRequest) -> Iterator[simavr.VectorRunner]:
+    """pid.c on simulated cores in each extra layout."""
+    name, target = request.param
+    yield simavr.VectorRunner(target, generated_header(name, LAYOUT_CONFIGS[name]))

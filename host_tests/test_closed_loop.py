@@ -9,16 +9,16 @@ output. The bounds are the figures README.md states.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
-from avrpid import batch, config, factors, host, model
+from avrpid import batch, config, factors, host, model, windup
 from avrpid import simulation as sim
-from conftest import HostBuild
+from conftest import HostBuild, build_for
 
 STEP = 400.0  # counts: the setpoint step from 0
 
@@ -42,18 +42,31 @@ class Case:
     def fresh_plant(self) -> sim.LinearPlant:
         return self.plant(self.derived.config.gains.sample_period)
 
+    @property
+    def build(self) -> HostBuild:
+        """pid.c in the layout this case's configuration generates."""
+        return build_for(self.slug, self.configuration)
+
+    @property
+    def slug(self) -> str:
+        return self.name.replace(" ", "_")
+
+
 
 def _toml(period: float, kp: float, ti: float, td: float, low: int = 0, high: int = 1023) -> str:
     return (f"[pid]\nsample_period = {period}\nkp = {kp}\nti = {ti}\ntd = {td}\n"
             f"[output]\nmin = {low}\nmax = {high}\n")
 
 
+# Conditional integration holds the integral while P saturates the output after a step, so the
+# second-order and dead-time loops settle more slowly than with a bare clamp (1.85 s and 2.25 s
+# measured), in exchange for no windup overshoot after a long saturation (see the tests below).
 CASES = [
     Case("first-order lag", lambda t: sim.first_order(1.0, 0.5, t), _toml(0.01, 8.0, 0.05, 0.0),
          duration=5.0, max_overshoot=0.12, max_settling_time=0.6, max_steady_state_error=0.5,
          max_recovery_time=1.0),
     Case("second-order", lambda t: sim.second_order(1.0, 4.0, 0.5, t), _toml(0.05, 4.0, 0.8, 0.1),
-         duration=5.0, max_overshoot=0.12, max_settling_time=1.2, max_steady_state_error=0.5,
+         duration=5.0, max_overshoot=0.12, max_settling_time=2.0, max_steady_state_error=0.5,
          max_recovery_time=1.5),
     # No integral action is needed on an integrating plant; the measurement's 1-count resolution
     # leaves up to half a count of error, which no integer controller can see.
@@ -61,15 +74,15 @@ CASES = [
          duration=5.0, max_overshoot=0.01, max_settling_time=0.5, max_steady_state_error=0.5,
          max_recovery_time=math.inf, integral_action=False),
     Case("first-order plus dead time", lambda t: sim.first_order(1.0, 0.5, t, dead_time=0.1),
-         _toml(0.05, 3.0, 0.8, 0.05), duration=5.0, max_overshoot=0.05, max_settling_time=1.0,
+         _toml(0.05, 3.0, 0.8, 0.05), duration=5.0, max_overshoot=0.05, max_settling_time=2.5,
          max_steady_state_error=0.5, max_recovery_time=3.0),
 ]
 #: Largest |y_fixed − y_float| anywhere on a trajectory: the measurement quantum, one count.
 MAX_TRACKING_ERROR = 1.0
 
 
-def fixed_point(build: HostBuild, parameters: model.PidParams) -> sim.Controller:
-    return host.HostPid(build.module, parameters).step
+def fixed_point(case: Case, parameters: model.PidParams | None = None) -> sim.Controller:
+    return host.HostPid(case.build.module, parameters or case.derived.params).step
 
 
 def floating_point(derived: factors.Derived) -> sim.Controller:
@@ -81,9 +94,9 @@ def samples(case: Case, seconds: float) -> int:
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda case: case.name)
-def test_step_response_meets_its_bounds(host_build: HostBuild, case: Case) -> None:
+def test_step_response_meets_its_bounds(case: Case) -> None:
     assert case.derived.warnings == ()  # quantisation within 1 %: the bounds assume the designed loop
-    trajectory = sim.closed_loop(fixed_point(host_build, case.derived.params), case.fresh_plant(),
+    trajectory = sim.closed_loop(fixed_point(case), case.fresh_plant(),
                                  [STEP] * samples(case, case.duration))
     metrics = trajectory.metrics()
     assert metrics.overshoot <= case.max_overshoot, metrics
@@ -94,9 +107,9 @@ def test_step_response_meets_its_bounds(host_build: HostBuild, case: Case) -> No
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda case: case.name)
-def test_tracks_the_floating_point_pid(host_build: HostBuild, case: Case) -> None:
+def test_tracks_the_floating_point_pid(case: Case) -> None:
     setpoints = [STEP] * samples(case, case.duration)
-    fixed = sim.closed_loop(fixed_point(host_build, case.derived.params), case.fresh_plant(), setpoints)
+    fixed = sim.closed_loop(fixed_point(case), case.fresh_plant(), setpoints)
     ideal = sim.closed_loop(floating_point(case.derived), case.fresh_plant(), setpoints, quantise=False)
     deviation = max(abs(a - b) for a, b in zip(fixed.outputs, ideal.outputs))
     assert deviation <= MAX_TRACKING_ERROR
@@ -108,25 +121,41 @@ SATURATING_LOAD = -2000.0
 LOAD_START, LOAD_END, AFTER_LOAD = 1.0, 4.0, 5.0
 
 
-def windup_trajectory(build: HostBuild, case: Case, parameters: model.PidParams) -> sim.Trajectory:
+def saturating_load(case: Case) -> list[float]:
     count = samples(case, LOAD_END + AFTER_LOAD)
     start, end = samples(case, LOAD_START), samples(case, LOAD_END)
-    load = [SATURATING_LOAD if start <= index < end else 0.0 for index in range(count)]
-    return sim.closed_loop(fixed_point(build, parameters), case.fresh_plant(), [STEP] * count, load)
+    return [SATURATING_LOAD if start <= index < end else 0.0 for index in range(count)]
+
+
+def windup_trajectory(case: Case, controller: sim.Controller) -> sim.Trajectory:
+    load = saturating_load(case)
+    return sim.closed_loop(controller, case.fresh_plant(), [STEP] * len(load), load)
 
 
 @pytest.mark.parametrize("case", [case for case in CASES if case.integral_action], ids=lambda case: case.name)
-def test_recovers_from_windup_after_a_saturating_load(host_build: HostBuild, case: Case) -> None:
+def test_recovers_from_windup_after_a_saturating_load(case: Case) -> None:
     removal = samples(case, LOAD_END)
-    trajectory = windup_trajectory(host_build, case, case.derived.params)
+    trajectory = windup_trajectory(case, fixed_point(case))
     assert max(trajectory.controls[removal - samples(case, 1.0):removal]) == case.derived.config.output_max
     assert trajectory.metrics(removal).settling_time <= case.max_recovery_time
 
-    # The same loop with an AVR221-sized integral limit is still off the setpoint at the end:
-    # the default limit (one output range) is what makes the recovery above possible.
-    unbounded = dataclasses.replace(case.derived.params, max_i_term=model.MAX_I_TERM_LIMIT)
-    stuck = windup_trajectory(host_build, case, unbounded)
-    assert stuck.metrics(removal).settling_time >= AFTER_LOAD - case.derived.config.gains.sample_period
+
+
+@pytest.mark.parametrize("case", [case for case in CASES if case.integral_action], ids=lambda case: case.name)
+def test_anti_windup_removes_avr221s_overshoot_after_saturation(case: Case) -> None:
+    """Issue 3 §1, side by side: README.md's figure draws the same trajectories (invoke report)."""
+    removal = samples(case, LOAD_END)
+    load = saturating_load(case)
+    runs = windup.compare(case.configuration, case.fresh_plant(), [STEP] * len(load), load)
+    overshoot = {name: windup.overshoot_after(trajectory, removal) for name, trajectory in runs.items()}
+    assert overshoot[windup.AVR221] > 0.5 * STEP  # wound up: the output overshoots by more than half the step
+    assert overshoot[windup.CONDITIONAL] <= 0.25 * overshoot[windup.AVR221]
+    assert overshoot[windup.BACK_CALCULATION] <= 0.25 * overshoot[windup.AVR221]
+    for name in (windup.CONDITIONAL, windup.BACK_CALCULATION):
+        assert runs[name].metrics(removal).settling_time <= case.max_recovery_time, name
+    # AVR221's integral is still off the setpoint at the end of the window.
+    avr221_settling = runs[windup.AVR221].metrics(removal).settling_time
+    assert avr221_settling >= AFTER_LOAD - case.derived.config.gains.sample_period
 
 
 def test_plant_discretisation_is_exact() -> None:
@@ -147,13 +176,12 @@ def test_plant_discretisation_is_exact() -> None:
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda case: case.name)
-def test_batch_simulation_in_c_equals_the_python_loop(host_build: HostBuild, case: Case) -> None:
-    count = samples(case, LOAD_END + AFTER_LOAD)
-    load = [SATURATING_LOAD if samples(case, LOAD_START) <= index < samples(case, LOAD_END) else 0.0
-            for index in range(count)]
-    expected = sim.closed_loop(fixed_point(host_build, case.derived.params), case.fresh_plant(),
-                               [STEP] * count, load)
-    simulated = batch.run(batch.build(), case.derived.params, case.fresh_plant(), [round(STEP)] * count, load)
+def test_batch_simulation_in_c_equals_the_python_loop(case: Case) -> None:
+    load = saturating_load(case)
+    count = len(load)
+    expected = sim.closed_loop(fixed_point(case), case.fresh_plant(), [STEP] * count, load)
+    simulated = batch.run(batch.build(case.build.config_header), case.derived.params, case.fresh_plant(),
+                          [round(STEP)] * count, load)
     assert simulated.outputs == expected.outputs  # bit for bit: same arithmetic in the same order
     assert simulated.controls == expected.controls
 
@@ -169,3 +197,55 @@ def test_continuous_plant_agrees_with_the_sampled_one(case: Case) -> None:
         assert math.isclose(continuous.output, sampled.output, rel_tol=1e-9, abs_tol=1e-9)
         continuous.set_input(index * period, plant_input)
         sampled.step(plant_input)
+
+
+# Issue 3 §6: one set of physical gains, sampled from 1 ms to 10 s. The plants are slow enough for 10 s
+# sampling; the gains (Kp = 2, Ti = 20 s) were chosen so that the integral stays representable at 1 ms.
+SWEEP_PERIODS = (0.001, 0.01, 0.1, 1.0, 10.0)
+SWEEP_PLANTS = {
+    "first-order lag": lambda period: sim.first_order(1.0, 100.0, period),
+    "second-order": lambda period: sim.second_order(1.0, 0.1, 1.0, period),
+}
+SWEEP_STEP, SWEEP_DURATION = 200, 400.0
+SWEEP_TOLERANCE = 0.01  # relative IAE difference from the floating-point loop
+
+
+def sweep_configuration(period: float) -> str:
+    return _toml(period, 2.0, 20.0, 0.0, -1023, 1023)
+
+
+def sweep_iae(plant_name: str, period: float, parameters: model.PidParams | None, config_text: str,
+              build: HostBuild) -> tuple[float, float]:
+    """IAE of the fixed-point loop (batch C, in ``build``'s layout) and of the floating-point PID."""
+    derived = factors.derive(config.parse(config_text, "sweep"))
+    count = round(SWEEP_DURATION / period)
+    plant = SWEEP_PLANTS[plant_name]
+    fixed = batch.run(batch.build(build.config_header), parameters or derived.params, plant(period),
+                      [SWEEP_STEP] * count)
+    ideal = sim.closed_loop(derived.ideal_controller().step, plant(period), [float(SWEEP_STEP)] * count,
+                            quantise=False)
+    return fixed.metrics().iae, ideal.metrics().iae
+
+
+@pytest.mark.parametrize("period", SWEEP_PERIODS)
+@pytest.mark.parametrize("plant_name", SWEEP_PLANTS)
+def test_iae_matches_the_floating_point_pid_at_any_sample_time(plant_name: str, period: float) -> None:
+    text = sweep_configuration(period)
+    build = build_for(f"sweep_{period:g}", text)
+    fixed, ideal = sweep_iae(plant_name, period, None, text, build)
+    assert abs(fixed / ideal - 1) <= SWEEP_TOLERANCE, (fixed, ideal)
+
+
+@pytest.mark.parametrize("plant_name", SWEEP_PLANTS)
+def test_avr221_scaling_fails_the_iae_bound_at_small_sample_times(plant_name: str, avr221_header: Path) -> None:
+    """Plain 1/128 factors: Ki·T·128 rounds to 0 at 1 ms and 10 ms, so the integral never acts."""
+    avr221_layout = build_for("full_range_layout", (Path(__file__).parent / "configs" / "full_range.toml").read_text())
+    assert avr221_layout.layout == model.Layout()  # F = 7, no shifts: AVR221's scaling
+    for period in (0.001, 0.01):
+        text = sweep_configuration(period)
+        kp, ki_t, _ = factors.derive(config.parse(text, "sweep")).config.gains.per_sample
+        plain = model.PidParams(round(128 * kp), factors.round_half_up(128 * ki_t), 0, -1023, 1023,
+                                -1023 * 128, 1023 * 128)
+        assert plain.i_factor == 0
+        fixed, ideal = sweep_iae(plant_name, period, plain, text, avr221_layout)
+        assert abs(fixed / ideal - 1) > 10 * SWEEP_TOLERANCE, (period, fixed, ideal)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from avrpid import cli, config, factors
+from avrpid import cli, config, factors, model
 from avrpid.paths import INCLUDE, REPO
 
 GOLDEN = Path(__file__).parent / "golden" / "pid_config.h"
@@ -45,14 +45,20 @@ def test_example_config_gives_the_golden_header(tmp_path: Path, monkeypatch: pyt
 
 def test_golden_header_holds_the_hand_computed_factors() -> None:
     # default.toml: T = 0.01 s, Kp = 2, Ti = 0.05 s, Td = 0.02 s, output 0..1023.
-    # 128·2 = 256; 128·2·0.01/0.05 = 51.2 -> 51; 128·2·0.02/0.01 = 512; 128·1023 = 130944.
+    # AVR221's 128 is exact for P (2·128 = 256) and D (2·0.02/0.01·128 = 512). For I it is not:
+    # 0.4·128 = 51.2 -> 51, only 6 bits. With the integral 8 bits finer: 0.4·2^15 = 13107.2 -> 13107
+    # (14 bits, −0.0015 %). The integral limit is the output range in 2^-15 counts: 1023·2^15 = 33521664,
+    # AVR221's maxSumError 33521664 // 13107 = 2557.
     text = GOLDEN.read_text()
-    expected = {"PID_P_FACTOR": "256", "PID_I_FACTOR": "51", "PID_D_FACTOR": "512",
-                "PID_MAX_I_TERM": "130944L", "PID_OUTPUT_MIN": "0", "PID_OUTPUT_MAX": "1023",
-                "PID_SAMPLE_PERIOD_US": "10000UL", "PID_MAX_SUM_ERROR": "2567L"}
+    expected = {"PID_P_FACTOR": "256", "PID_I_FACTOR": "13107", "PID_D_FACTOR": "512",
+                "PID_SUM_SHIFT": "7", "PID_P_SHIFT_DOWN": "0", "PID_D_SHIFT_DOWN": "0", "PID_INTEGRAL_SHIFT_DOWN": "8",
+                "PID_INTEGRAL_MIN": "0L", "PID_INTEGRAL_MAX": "33521664L", "PID_OUTPUT_MIN": "0",
+                "PID_OUTPUT_MAX": "1023", "PID_SAMPLE_PERIOD_US": "10000UL", "PID_MAX_SUM_ERROR": "2557L",
+                "PID_ANTI_WINDUP": "PID_ANTI_WINDUP_CLAMP", "PID_SETPOINT_WEIGHT_P": "PID_WEIGHT_ONE",
+                "PID_SETPOINT_WEIGHT_D": "PID_WEIGHT_ZERO", "PID_DERIVATIVE_FILTER": "0", "PID_REVERSE_ACTING": "0"}
     for name, value in expected.items():
         assert re.search(rf"^#define {name} +{value} +/\*", text, re.MULTILINE), name
-    assert "(-0.391 %)" in text  # 51 / 51.2 − 1
+    assert "(-0.002 %, 14 bits)" in text  # 13107 / 13107.2 − 1
 
 
 def test_generation_is_deterministic_and_rewrites_only_on_change(tmp_path: Path,
@@ -83,9 +89,26 @@ ERRORS = [
     ("negative ki", "[pid]\nsample_period = 0.01\nkp = 1\nki = -3\n", "pid.ki", "must be >= 0"),
     ("string gain", VALID.replace("kp = 2.0", 'kp = "2.0"'), "pid.kp", "must be a number"),
     ("boolean gain", VALID.replace("kp = 2.0", "kp = true"), "pid.kp", "must be a number"),
-    ("P factor beyond int16", VALID.replace("kp = 2.0", "kp = 300.0"), "pid.kp", "exceeds 32767"),
-    ("D factor beyond int16", VALID.replace("td = 0.02", "td = 20.0"), "pid.td", "exceeds 32767"),
-    ("I factor rounds to 0", VALID.replace("ti = 0.05", "ti = 1000.0"), "pid.ti", "rounds to 0"),
+    # Even at scale 2^0: Kp = 40000 and Kd/T = 2·200/0.01 = 40000 exceed int16.
+    ("P factor beyond int16", VALID.replace("kp = 2.0", "kp = 40000.0"), "pid.kp", "exceeds 32767"),
+    ("D factor beyond int16", VALID.replace("td = 0.02", "td = 200.0"), "pid.td", "exceeds 32767"),
+    # Ki·T = 2e-8: below half a unit even at 2^19, the finest scale a 1023-count integral allows.
+    ("I factor rounds to 0", VALID.replace("ti = 0.05", "ti = 1000000.0"), "pid.ti", "rounds to 0"),
+    ("b above 1", VALID.replace("td = 0.02", "td = 0.02\nb = 1.5"), "pid.b", "within 0..1"),
+    ("negative c", VALID.replace("td = 0.02", "td = 0.02\nc = -0.1"), "pid.c", "within 0..1"),
+    ("c without derivative", VALID.replace("td = 0.02", "c = 0.5"), "pid.c", "weights a term"),
+    ("zero n", VALID.replace("td = 0.02", "td = 0.02\nn = 0"), "pid.n", "must be > 0"),
+    ("n without derivative", VALID.replace("td = 0.02", "n = 10"), "pid.n", "no derivative action"),
+    ("unknown direction", VALID.replace("td = 0.02", 'td = 0.02\ndirection = "inverse"'), "pid.direction",
+     'must be "direct" or "reverse"'),
+    ("kt without integral action", VALID.replace("ti = 0.05\n", "") + "[anti_windup]\nkt = 10\n",
+     "anti_windup.kt", "needs integral action"),
+    ("kt and tt", VALID + "[anti_windup]\nkt = 10\ntt = 0.1\n", "anti_windup.tt", "given twice"),
+    ("tracking faster than T", VALID + "[anti_windup]\ntt = 0.001\n", "anti_windup.tt", "below the sample period"),
+    ("kt with clamping", VALID + "[anti_windup]\nmethod = \"clamp\"\nkt = 10\n", "anti_windup.kt",
+     "only back-calculation"),
+    ("unknown anti-windup method", VALID + "[anti_windup]\nmethod = \"integrator-off\"\n", "anti_windup.method",
+     "must be \"clamp\" or \"back-calculation\""),
     ("min equal to max", VALID.replace("max = 1023", "max = 0"), "output.min", "must be below output.max"),
     ("min above max", VALID.replace("min = 0", "min = 2000"), "output.min", "must be below output.max"),
     ("limit beyond int16", VALID.replace("max = 1023", "max = 40000"), "output.max", "must fit int16"),
@@ -101,7 +124,8 @@ ERRORS = [
     ("missing Kc", "[pid]\nsample_period = 0.01\n[pid.ziegler_nichols]\ncontroller = \"P\"\npc = 1\n",
      "pid.ziegler_nichols.kc", "ultimate gain"),
     ("non-positive max_i_term", VALID + "max_i_term = 0\n", "output.max_i_term", "must be > 0"),
-    ("oversized max_i_term", VALID + "max_i_term = 3000000\n", "output.max_i_term", "at most 2097152"),
+    ("max_i_term excluding the output range", VALID.replace("min = 0", "min = 100") + "max_i_term = 50\n",
+     "output.max_i_term", "leaves no integral within the output range"),
     ("unknown MCU", VALID + "[target]\nmcu = \"atmega8\"\n", "target.mcu", "unsupported MCU"),
     ("excessive f_cpu", VALID + "[target]\nf_cpu = 40000000\n", "target.f_cpu", "must be 1..20000000"),
 ]
@@ -138,22 +162,24 @@ def test_console_script_reports_errors_with_exit_status_2(tmp_path: Path) -> Non
 
 
 def test_quantisation_above_one_percent_warns(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # 128·2·0.01/0.5 = 5.12 -> 5: −2.34 %.
-    source = write(tmp_path, VALID.replace("ti = 0.05", "ti = 0.5"))
+    # A ±32767 integral fits int32's 2^29 bound at 2^14 at most: Ki·T = 2·0.01/20 = 0.001 -> 16.384 -> 16, −2.34 %.
+    source = write(tmp_path, VALID.replace("ti = 0.05", "ti = 20.0").replace("min = 0", "min = -32767")
+                   .replace("max = 1023", "max = 32767"))
     assert cli.main(["gen", str(source), "-o", str(tmp_path / "pid_config.h")]) == 0
     error = capsys.readouterr().err
     assert "avrpid: warning:" in error and "pid.ti" in error and "-2.34 %" in error
 
 
-# AVR221 Table 2-1 applied by hand to Kc = 2, Pc = 0.5 s at T = 0.01 s:
-#   P:   Kp = 1.0                            -> P 128
-#   PI:  Kp = 0.9, Ti = 0.425 s              -> P 115.2 -> 115, I 2.71 -> 3
-#   PD:  Kp = 1.3, Td = 0.06 s               -> P 166.4 -> 166, D 998.4 -> 998
-#   PID: Kp = 1.3, Ti = 0.25 s, Td = 0.06 s  -> P 166, I 6.656 -> 7, D 998
+# AVR221 Table 2-1 applied by hand to Kc = 2, Pc = 0.5 s at T = 0.01 s, as (Kp, Ki·T, Kd/T):
+#   P:   Kp = 1.0
+#   PI:  Kp = 0.9, Ti = 0.425 s              -> Ki·T = 0.9·0.01/0.425 = 0.0211765
+#   PD:  Kp = 1.3, Td = 0.06 s               -> Kd/T = 1.3·0.06/0.01 = 7.8
+#   PID: Kp = 1.3, Ti = 0.25 s, Td = 0.06 s  -> Ki·T = 0.052, Kd/T = 7.8
 @pytest.mark.parametrize(("controller", "expected"), [
-    ("P", (128, 0, 0)), ("PI", (115, 3, 0)), ("PD", (166, 0, 998)), ("PID", (166, 7, 998)),
+    ("P", (1.0, 0.0, 0.0)), ("PI", (0.9, 0.9 * 0.01 / 0.425, 0.0)), ("PD", (1.3, 0.0, 7.8)),
+    ("PID", (1.3, 0.052, 7.8)),
 ])
-def test_ziegler_nichols_rows(controller: str, expected: tuple[int, int, int]) -> None:
+def test_ziegler_nichols_rows(controller: str, expected: tuple[float, float, float]) -> None:
     derived = derive(f"""
         [pid]
         sample_period = 0.01
@@ -162,7 +188,10 @@ def test_ziegler_nichols_rows(controller: str, expected: tuple[int, int, int]) -
         kc = 2.0
         pc = 0.5
     """)
-    assert tuple(factor.value for factor in derived.factors) == expected
+    for factor, physical in zip(derived.factors, expected):
+        assert factor.physical == pytest.approx(physical, rel=1e-12)
+        # A full int16 integral leaves I 9 bits here (2^14 is the finest scale it fits), still within 0.1 %.
+        assert factor.value == 0 if physical == 0 else abs(factor.relative_error) < 1e-3
 
 
 @pytest.mark.parametrize(("kp", "p_factor"), [
@@ -172,7 +201,10 @@ def test_ziegler_nichols_rows(controller: str, expected: tuple[int, int, int]) -
     (2.51 / 128, 3),
 ])
 def test_factors_round_to_nearest(kp: float, p_factor: int) -> None:
-    assert derive(f"[pid]\nsample_period = 1\nkp = {kp!r}\n").factors[0].value == p_factor
+    assert factors.round_half_up(128 * kp) == p_factor
+    # At the scale the generator picks, the factor is the rounded value there, to nearest as well.
+    chosen = derive(f"[pid]\nsample_period = 1\nkp = {kp!r}\n").factors[0]
+    assert chosen.value == factors.round_half_up(kp * 2.0**chosen.shift) and chosen.fine_enough
 
 
 def test_parallel_gains_give_the_same_factors_as_times() -> None:
@@ -182,9 +214,43 @@ def test_parallel_gains_give_the_same_factors_as_times() -> None:
     assert [factor.value for factor in parallel.factors] == [factor.value for factor in standard.factors]
 
 
-def test_max_i_term_defaults_to_the_larger_output_limit() -> None:
-    assert derive(VALID.replace("min = 0", "min = -2000")).max_i_term == 128 * 2000
-    assert derive(VALID + "max_i_term = 100\n").max_i_term == 128 * 100
+def test_integral_limits_default_to_the_output_range() -> None:
+    assert derive(VALID.replace("min = 0", "min = -2000")).integral_limits == (-2000, 1023)
+    assert derive(VALID.replace("min = 0", "min = -2000") + "max_i_term = 100\n").integral_limits == (-100, 100)
+    derived = derive(VALID)
+    assert derived.integral_range == (0, 1023 << derived.layout.integral_shift)
+
+
+# Issue 3 §6: the example's gains (Kp = 2, Ti = 0.05 s, Td = 0.02 s) from 100 µs to 10 s.
+@pytest.mark.parametrize("period", [0.0001, 0.001, 0.01, 0.1, 1.0, 10.0])
+def test_every_factor_keeps_ten_significant_bits_at_any_sample_time(period: float) -> None:
+    derived = derive(VALID.replace("sample_period = 0.01", f"sample_period = {period}"))
+    for factor in derived.factors:
+        assert factor.value == factor.exact or factor.value >= 512, factor
+        assert abs(factor.relative_error) < 2**-10, factor
+    assert derived.warnings == ()
+
+
+def test_avr221_scaling_is_kept_where_it_is_exact_enough() -> None:
+    # Kp = 1, Ti = 0.2 s, Td = 0.05 s at T = 0.1 s: 128, 64, 64, all exact: AVR221's factors, unshifted.
+    derived = derive("[pid]\nsample_period = 0.1\nkp = 1.0\nti = 0.2\ntd = 0.05\n")
+    assert derived.layout == model.Layout()
+    assert [factor.value for factor in derived.factors] == [128, 64, 64]
+
+
+def test_structure_options_reach_the_layout_and_factors() -> None:
+    derived = derive(VALID.replace("td = 0.02", 'td = 0.02\nb = 0.5\nc = 1.0\nn = 8\ndirection = "reverse"')
+                     + "[anti_windup]\ntt = 0.04\n")
+    layout = derived.layout
+    assert (layout.setpoint_weight_p, layout.setpoint_weight_d, layout.reverse) == ("fraction", "one", True)
+    assert layout.derivative_filter and layout.back_calculation and not layout.runs_assembly_kernel
+    by_name = {factor.name: factor.value for factor in derived.factors}
+    # b·P = 0.5·256; filter T/(T + Td/N) = 0.01/(0.01 + 0.0025) = 0.8 -> 52428.8; T/Tt = 0.25 -> 16384.
+    assert by_name == {"P": 256, "I": 13107, "D": 512, "Pb": 128, "filter": 52429, "tracking": 16384}
+    assert derive(VALID.replace("td = 0.02", "td = 0.02\nb = 0")).layout.setpoint_weight_p == "zero"
+    # Back-calculation's default tracking time is sqrt(Ti·Td) = sqrt(0.05·0.02) = 0.0316 s.
+    default_tt = derive(VALID + "[anti_windup]\nmethod = \"back-calculation\"\n")
+    assert default_tt.factor("tracking").value == factors.round_half_up(65536 * 0.01 / (0.05 * 0.02) ** 0.5)
 
 
 def _compile_with(header: str, tmp_path: Path, pid_h_override: str | None = None) -> subprocess.CompletedProcess:
@@ -192,7 +258,7 @@ def _compile_with(header: str, tmp_path: Path, pid_h_override: str | None = None
     include = tmp_path if pid_h_override is not None else INCLUDE
     if pid_h_override is not None:
         (tmp_path / "pid.h").write_text(pid_h_override)
-    (tmp_path / "use.c").write_text('#include "pid_config.h"\nint main(void) { return 0; }\n')
+    (tmp_path / "use.c").write_text('#include "pid.h"\nint main(void) { return 0; }\n')
     return subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{include}", f"-I{tmp_path}",
                            "-fsyntax-only", str(tmp_path / "use.c")], capture_output=True, text=True, check=False)
 
@@ -200,12 +266,13 @@ def _compile_with(header: str, tmp_path: Path, pid_h_override: str | None = None
 def test_header_compiles_and_its_initialiser_fills_pid_params_t(tmp_path: Path) -> None:
     (tmp_path / "pid_config.h").write_text(GOLDEN.read_text())
     (tmp_path / "use.c").write_text(textwrap.dedent("""\
-        #include "pid_config.h"
+        #include "pid.h"
         static const pid_params_t params = PID_PARAMS_INIT;
         int main(void)
         {
-            return params.p_factor == 256 && params.i_factor == 51 && params.d_factor == 512
-                && params.output_min == 0 && params.output_max == 1023 && params.max_i_term == 130944L ? 0 : 1;
+            return params.p_factor == 256 && params.i_factor == 13107 && params.d_factor == 512
+                && params.output_min == 0 && params.output_max == 1023 && params.integral_min == 0
+                && params.integral_max == 33521664L ? 0 : 1;
         }
     """))
     result = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{INCLUDE}", f"-I{tmp_path}",
@@ -216,7 +283,8 @@ def test_header_compiles_and_its_initialiser_fills_pid_params_t(tmp_path: Path) 
 
 
 def test_version_mismatch_tells_the_user_to_regenerate(tmp_path: Path) -> None:
-    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 1", "#define PID_API_VERSION 2")
+    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 2", "#define PID_API_VERSION 3")
+    assert newer_api != (INCLUDE / "pid.h").read_text()
     result = _compile_with(GOLDEN.read_text(), tmp_path, pid_h_override=newer_api)
     assert result.returncode != 0
     assert "Regenerate with: avrpid gen firmware/config/default.toml" in result.stderr
@@ -227,6 +295,10 @@ def test_version_mismatch_tells_the_user_to_regenerate(tmp_path: Path) -> None:
      "PID_P/I/D_FACTOR must be 0..32767"),
     (("#define PID_OUTPUT_MAX                 1023", "#define PID_OUTPUT_MAX                 -5"),
      "PID_OUTPUT_MIN must be below PID_OUTPUT_MAX"),
+    (("#define PID_SUM_SHIFT                  7", "#define PID_SUM_SHIFT                  20"),
+     "scaling is not one avrpid supports"),
+    (("#define PID_INTEGRAL_MAX               33521664L", "#define PID_INTEGRAL_MAX               999999999L"),
+     "PID_INTEGRAL_MIN/MAX must be ordered"),
 ])
 def test_hand_edits_outside_the_accepted_range_fail_to_compile(tmp_path: Path, edit: tuple[str, str],
                                                                 message: str) -> None:

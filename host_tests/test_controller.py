@@ -1,4 +1,5 @@
-"""pid.c on the host (plain and UBSan) against avrpid.model, and AVR221's defects, each fixed."""
+"""pid.c on the host (plain and UBSan) against avrpid.model in every layout, AVR221's defects, each fixed,
+and the behaviour of the features: manual mode, bumpless gain changes, reverse action, setpoint weights."""
 
 from __future__ import annotations
 
@@ -12,15 +13,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from avrpid import host, model, vectors
-from avrpid.model import MAX_I_TERM_LIMIT, PidParams
+from avrpid.model import INTEGRAL_LIMIT, Layout, PidParams
 from conftest import PROFILE, HostBuild, random_steps
+from modes import run_script
 
 INT16 = st.integers(-32768, 32767)
 FACTOR = st.one_of(st.sampled_from([0, 1, 127, 128, 32767]), st.integers(0, 32767))
 # Beyond the accepted ranges too: pid_init must normalise these, identically to the model.
 ANY_FACTOR = st.one_of(FACTOR, st.integers(-32768, -1))
-ANY_I_LIMIT = st.one_of(st.sampled_from([0, 1, 128 * 32767, MAX_I_TERM_LIMIT]),
+ANY_I_LIMIT = st.one_of(st.sampled_from([0, 1, -1, 128 * 32767, INTEGRAL_LIMIT, -INTEGRAL_LIMIT]),
                         st.integers(-(2**31), 2**31 - 1))
+FRACTION = st.one_of(st.sampled_from([0, 1, 65535]), st.integers(0, 65535))
 
 STEPS_PER_EXAMPLE = 256
 BULK_EXAMPLES = {"full": 400, "quick": 40}[PROFILE]
@@ -32,7 +35,8 @@ def params(draw: st.DrawFn, factor: st.SearchStrategy[int] = ANY_FACTOR) -> PidP
     low, high = sorted((draw(INT16), draw(INT16)))
     if draw(st.booleans()):
         low, high = high, low  # max below min must be normalised as well
-    return PidParams(draw(factor), draw(factor), draw(factor), low, high, draw(ANY_I_LIMIT))
+    return PidParams(draw(factor), draw(factor), draw(factor), low, high, draw(ANY_I_LIMIT), draw(ANY_I_LIMIT),
+                     draw(factor), draw(factor), draw(FRACTION), draw(FRACTION))
 
 
 def host_outputs(build: HostBuild, parameters: PidParams, samples: list[tuple[int, int]]) -> list[int]:
@@ -44,7 +48,7 @@ def host_outputs(build: HostBuild, parameters: PidParams, samples: list[tuple[in
 @given(parameters=params(), seed=st.integers(0, 2**32 - 1))
 def test_bulk_random_steps_equal_the_model(host_build: HostBuild, parameters: PidParams, seed: int) -> None:
     samples = vectors.random_samples(seed, STEPS_PER_EXAMPLE)
-    assert host_outputs(host_build, parameters, samples) == model.run(parameters, samples)
+    assert host_outputs(host_build, parameters, samples) == model.run(host_build.layout, parameters, samples)
     random_steps[host_build.name] += len(samples)
 
 
@@ -53,28 +57,49 @@ def test_bulk_random_steps_equal_the_model(host_build: HostBuild, parameters: Pi
 @given(parameters=params(), samples=st.lists(st.tuples(INT16, INT16), min_size=1, max_size=40))
 def test_any_sequence_equals_the_model(host_build: HostBuild, parameters: PidParams,
                                        samples: list[tuple[int, int]]) -> None:
-    assert host_outputs(host_build, parameters, samples) == model.run(parameters, samples)
+    assert host_outputs(host_build, parameters, samples) == model.run(host_build.layout, parameters, samples)
 
 
 @pytest.mark.parametrize("gain_set", vectors.GAIN_SETS, ids=lambda gain_set: gain_set.name)
 def test_corners_equal_the_model(host_build: HostBuild, gain_set: vectors.GainSet) -> None:
     samples = vectors.corner_samples()
-    assert host_outputs(host_build, gain_set.params, samples) == model.run(gain_set.params, samples)
+    assert host_outputs(host_build, gain_set.params, samples) == model.run(host_build.layout, gain_set.params,
+                                                                           samples)
+
+
+LAYOUT_PARAMETER_SETS = {"full": 60, "quick": 10}[PROFILE]
+
+
+def test_every_layout_equals_the_model_through_mode_and_gain_changes(layout_build: HostBuild) -> None:
+    """Each extra layout (weights, filter, back-calculation, reverse, each scaling) on random inputs."""
+    generator = random.Random(f"layout-{layout_build.name}")
+    failures = []
+    for gain_set in vectors.GAIN_SETS:
+        controller = host.HostPid(layout_build.module, gain_set.params)
+        failures.append(run_script(controller, layout_build.layout, gain_set.params, vectors.corner_samples(),
+                                   generator))
+    for _ in range(LAYOUT_PARAMETER_SETS):
+        parameters = vectors.random_params(generator)
+        samples = vectors.random_samples(generator.getrandbits(32), STEPS_PER_EXAMPLE)
+        failures.append(run_script(host.HostPid(layout_build.module, parameters), layout_build.layout,
+                                   parameters, samples, generator))
+        random_steps[layout_build.name] += len(samples)
+    assert [failure for failure in failures if failure] == []
 
 
 def test_long_saturation_holds_the_integral_at_its_limit(host_build: HostBuild) -> None:
-    parameters = PidParams(32767, 32767, 32767, -32768, 32767, MAX_I_TERM_LIMIT)
+    parameters = PidParams(32767, 32767, 32767, -32768, 32767, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)
     controller = host.HostPid(host_build.module, parameters)
     assert set(controller.steps([32767] * 5000, [-32768] * 5000)) == {32767}
-    assert controller.integral == MAX_I_TERM_LIMIT
+    assert controller.integral == INTEGRAL_LIMIT
     assert set(controller.steps([-32768] * 5000, [32767] * 5000)) == {-32768}
-    assert controller.integral == -MAX_I_TERM_LIMIT
+    assert controller.integral == -INTEGRAL_LIMIT
 
 
-def test_reset_integrator_keeps_the_derivative_history(host_build: HostBuild) -> None:
-    parameters = PidParams(0, 100, 128, -32767, 32767, 128 * 32767)
-    controller = host.HostPid(host_build.module, parameters)
-    reference = model.Pid(parameters)
+def test_reset_integrator_keeps_the_derivative_history(avr221_build: HostBuild) -> None:
+    parameters = PidParams(0, 100, 128, -32767, 32767, -128 * 32767, 128 * 32767)
+    controller = host.HostPid(avr221_build.module, parameters)
+    reference = model.Pid(avr221_build.layout, parameters)
     for setpoint, measurement in [(1000, 0), (1000, 10), (1000, 30)]:
         assert controller.step(setpoint, measurement) == reference.step(setpoint, measurement)
     controller.reset_integrator()
@@ -85,11 +110,11 @@ def test_reset_integrator_keeps_the_derivative_history(host_build: HostBuild) ->
     assert controller.step(1000, 40) == reference.step(1000, 40) == 740
 
 
-FULL = (-32767, 32767, 128 * 32767)
+FULL = (-32767, 32767, -128 * 32767, 128 * 32767)
 
 
-# Each AVR221 defect from shared/ANCHORS.md, with the value worked out by hand from the
-# spec u = clamp(floor((P·e + integral + D·Δy + 64) / 128)).
+# Each AVR221 defect from shared/ANCHORS.md, with the value worked out by hand from the spec
+# u = clamp(floor((P·e + integral + D·Δy + 64) / 128)), in a layout with AVR221's own scaling.
 @pytest.mark.parametrize(("defect", "parameters", "samples", "expected"), [
     # 1: e = 30000 − (−30000) = 60000, not int16's wrapped −5536. P = 1: (60000 + 64) >> 7 = 469.
     ("error does not wrap", (1, 0, 0, *FULL), [(30000, -30000)], [469]),
@@ -108,17 +133,17 @@ FULL = (-32767, 32767, 128 * 32767)
     # 6: factor 32767 (AVR221 overflowed Factor + 1): 32767·1000 + 32767·1000 (integral) = 65534000 -> clamp.
     ("maximum factor", (32767, 32767, 0, *FULL), [(1000, 0)], [32767]),
 ])
-def test_avr221_defect_is_fixed(host_build: HostBuild, defect: str, parameters: tuple[int, ...],
+def test_avr221_defect_is_fixed(avr221_build: HostBuild, defect: str, parameters: tuple[int, ...],
                                 samples: list[tuple[int, int]], expected: list[int]) -> None:
     params_ = PidParams(*parameters)
-    assert host_outputs(host_build, params_, samples) == expected
-    assert model.run(params_, samples) == expected
+    assert host_outputs(avr221_build, params_, samples) == expected
+    assert model.run(avr221_build.layout, params_, samples) == expected
 
 
-def test_windup_is_bounded_by_the_output_range(host_build: HostBuild) -> None:
+def test_windup_is_bounded_by_the_output_range(avr221_build: HostBuild) -> None:
     # Defect 5: with I = 128 AVR221's sum could reach 254x the output range. Here the integral is
-    # capped at max_i_term = 128·32767, one full output range, however long the error lasts.
-    controller = host.HostPid(host_build.module, PidParams(0, 128, 0, *FULL))
+    # capped at the output range (128·32767 in 1/128 counts), however long the error lasts.
+    controller = host.HostPid(avr221_build.module, PidParams(0, 128, 0, *FULL))
     controller.steps([32767] * 2000, [0] * 2000)
     assert controller.integral == 128 * 32767
     # The error reverses: after exactly one step the output has left the positive limit.
@@ -148,5 +173,65 @@ def test_random_parameters_cover_the_accepted_range() -> None:
     generator = random.Random(7)
     drawn = [vectors.random_params(generator) for _ in range(2000)]
     assert any(p.p_factor == 32767 for p in drawn) and any(p.i_factor == 0 for p in drawn)
-    assert any(p.max_i_term == MAX_I_TERM_LIMIT for p in drawn)
+    assert any(p.integral_max == INTEGRAL_LIMIT for p in drawn) and any(p.filter_factor == 65535 for p in drawn)
     assert any(p.output_min == -32768 and p.output_max == 32767 for p in drawn)
+
+
+# Features, behaviourally, in the example's layout (P = 256: Kp = 2; I = 13107: Ki·T = 0.4 in 2^-15
+# counts; D = 512: Kd/T = 4; output 0..1023; integral limits 0..1023 counts).
+EXAMPLE = PidParams(256, 13107, 512, 0, 1023, 0, 1023 << 15)
+EXAMPLE_LAYOUT = Layout(integral_shift_down=8)
+
+
+def test_manual_mode_tracks_and_returns_without_a_bump(host_build: HostBuild) -> None:
+    controller = host.HostPid(host_build.module, EXAMPLE)
+    controller.steps([600] * 50, [400] * 50)
+    controller.set_manual(300)
+    assert controller.steps([600] * 20, [580] * 20) == [300] * 20
+    # Tracking: the integral is what makes P + integral give 300 at e = 20, that is (300 − 40)·2^15.
+    assert controller.integral == (300 - 2 * 20) << 15
+    controller.set_automatic()
+    # Back in automatic, the first output is 300 plus one step of integral action (0.4·20 = 8), no jump.
+    assert controller.step(600, 580) == 308
+    # Manual values beyond the output limits are clamped to them.
+    controller.set_manual(5000)
+    assert controller.step(600, 580) == 1023
+
+
+def test_gain_change_is_bumpless(host_build: HostBuild) -> None:
+    controller = host.HostPid(host_build.module, EXAMPLE)
+    reference = host.HostPid(host_build.module, EXAMPLE)
+    for pid in (controller, reference):
+        pid.steps([600] * 30, [550] * 30)
+    before = controller.step(600, 550)
+    reference.step(600, 550)
+    stronger = model.replace(EXAMPLE, p_factor=768)  # Kp 2 -> 6
+    controller.set_params(stronger)
+    # Same inputs: the integral absorbed the change of Kp·e (4·50 = 200 counts), so only the
+    # integral's own step (0.4·50 = 20) separates the next output from the last one.
+    assert controller.step(600, 550) == before + 20
+    # Re-initialising instead (AVR221's only way) jumps: the integral restarts from 0.
+    reference_restart = host.HostPid(host_build.module, stronger)
+    assert abs(reference_restart.step(600, 550) - before) > 100
+
+
+def test_reverse_action_mirrors_direct_action() -> None:
+    direct, reverse = EXAMPLE_LAYOUT, model.replace(EXAMPLE_LAYOUT, reverse=True)
+    generator = random.Random(5)
+    for _ in range(50):
+        parameters = vectors.random_params(generator)
+        samples = [(max(-32767, s), max(-32767, m)) for s, m in vectors.random_samples(generator.getrandbits(32), 64)]
+        mirrored = [(-s, -m) for s, m in samples]
+        assert model.run(reverse, parameters, samples) == model.run(direct, parameters, mirrored)
+    # A cooling loop: measurement 100 above the setpoint raises the output, by Kp·100 plus one
+    # step of integral: (256·100 + floor(13107·100 / 2^8) + 64) >> 7 = (25600 + 5119 + 64) >> 7 = 240.
+    assert model.run(reverse, EXAMPLE, [(500, 600)]) == [240]
+    assert model.run(direct, EXAMPLE, [(500, 600)]) == [0]
+
+
+def test_setpoint_weight_zero_removes_the_proportional_kick() -> None:
+    on_error, on_measurement = EXAMPLE_LAYOUT, model.replace(EXAMPLE_LAYOUT, setpoint_weight_p="zero")
+    no_integral = model.replace(EXAMPLE, i_factor=0, output_min=-1023)
+    step = [(0, 0)] * 3 + [(500, 0)] * 3
+    assert model.run(on_error, no_integral, step)[3] == 1000  # Kp·500 = 1000 at once
+    assert model.run(on_measurement, no_integral, step)[3] == 0  # b = 0: only the integral would act

@@ -143,11 +143,12 @@ def test_report_page_renders_completely_in_headless_chromium(tmp_path: Path) -> 
              f"--user-data-dir={tmp_path / 'profile'}"]
     dom = subprocess.run([browser, *flags, "--virtual-time-budget=5000", "--dump-dom", page.as_uri()],
                          capture_output=True, text=True, check=True, timeout=120).stdout
-    expected_images = len(results) + sum(1 for result in results if result.scenario.loads)
+    expected_images = len(results) + 1  # a figure per scenario, and the anti-windup comparison
     assert f'data-images="{expected_images}"' in dom and 'data-broken-images="0"' in dom
     for result in results:
         assert f'id="{result.scenario.name}"' in dom
     assert "Cycles per pid_step call" in dom and "asm kernel" in dom and "PID_P_FACTOR" in dom
+    assert "Anti-windup after a long saturation" in dom and "every feature" in dom
     screenshot = REPORTS / "index.png"
     subprocess.run([browser, *flags, "--hide-scrollbars", "--window-size=1200,2400",
                     f"--screenshot={screenshot}", page.as_uri()], capture_output=True, check=True, timeout=120)

@@ -13,6 +13,7 @@ from avrpid import avrbuild, model, reports, simavr, vectors
 from avrpid.avrbuild import Target
 from avrpid.paths import REPORTS
 from conftest import PROFILE, random_steps
+from modes import run_script
 
 pytestmark = pytest.mark.simavr
 
@@ -23,7 +24,7 @@ STEPS_PER_SET = 256
 @pytest.mark.parametrize("gain_set", vectors.GAIN_SETS, ids=lambda gain_set: gain_set.name)
 def test_corners_equal_the_model(vector_runner: simavr.VectorRunner, gain_set: vectors.GainSet) -> None:
     samples = vectors.corner_samples()
-    assert vector_runner.run(gain_set.params, samples) == model.run(gain_set.params, samples)
+    assert vector_runner.run(gain_set.params, samples) == model.run(vector_runner.layout, gain_set.params, samples)
 
 
 def test_random_parameters_and_inputs_equal_the_model(vector_runner: simavr.VectorRunner) -> None:
@@ -32,7 +33,7 @@ def test_random_parameters_and_inputs_equal_the_model(vector_runner: simavr.Vect
     for index in range(RANDOM_PARAMETER_SETS):
         parameters = vectors.random_params(generator)
         samples = vectors.random_samples(seed=generator.getrandbits(32), count=STEPS_PER_SET)
-        expected = model.run(parameters, samples)
+        expected = model.run(vector_runner.layout, parameters, samples)
         actual = vector_runner.run(parameters, samples)
         if actual != expected:
             first = next(i for i, (a, e) in enumerate(zip(actual, expected)) if a != e)
@@ -42,15 +43,37 @@ def test_random_parameters_and_inputs_equal_the_model(vector_runner: simavr.Vect
     assert not mismatches, "\n".join(mismatches[:5])
 
 
-def test_reset_integrator_matches_the_model(vector_runner: simavr.VectorRunner) -> None:
-    parameters = vectors.GAIN_SETS[1].params
-    reference = model.Pid(parameters)
-    samples = vectors.random_samples(seed=3, count=100)
-    vector_runner.init(parameters)
-    assert vector_runner.steps(samples) == [reference.step(*sample) for sample in samples]
-    vector_runner.reset_integrator()
-    reference.reset_integrator()
-    assert vector_runner.steps(samples) == [reference.step(*sample) for sample in samples]
+MODE_SCRIPTS = {"full": 12, "quick": 3}[PROFILE]
+LAYOUT_PARAMETER_SETS = {"full": 40, "quick": 6}[PROFILE]
+
+
+def test_mode_and_gain_changes_match_the_model(vector_runner: simavr.VectorRunner) -> None:
+    """Manual mode, bumpless parameter changes and integral resets, interleaved with steps."""
+    generator = random.Random(f"modes-{vector_runner.target.slug}")
+    failures = []
+    for _ in range(MODE_SCRIPTS):
+        parameters = vectors.random_params(generator)
+        vector_runner.init(parameters)
+        failures.append(run_script(vector_runner, vector_runner.layout, parameters,
+                                   vectors.random_samples(generator.getrandbits(32), 300), generator))
+    assert [failure for failure in failures if failure] == []
+
+
+def test_every_layout_equals_the_model_on_target(layout_runner: simavr.VectorRunner) -> None:
+    """Weights, filter, back-calculation, reverse and each scaling, with 16-bit int and real libgcc."""
+    generator = random.Random(f"layout-{layout_runner.target.slug}-{layout_runner.layout}")
+    failures = []
+    for gain_set in vectors.GAIN_SETS:
+        layout_runner.init(gain_set.params)
+        failures.append(run_script(layout_runner, layout_runner.layout, gain_set.params,
+                                   vectors.corner_samples(), generator))
+    for _ in range(LAYOUT_PARAMETER_SETS):
+        parameters = vectors.random_params(generator)
+        samples = vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET)
+        layout_runner.init(parameters)
+        failures.append(run_script(layout_runner, layout_runner.layout, parameters, samples, generator))
+        random_steps[f"simavr-{layout_runner.target.slug}-{layout_runner.config_header.parent.name}"] += len(samples)
+    assert [failure for failure in failures if failure] == []
 
 
 @pytest.mark.parametrize("optimisation", ["-Os", "-O2"])
@@ -71,35 +94,51 @@ def test_demo_app_refuses_an_output_range_beyond_its_pwm(example_header: Path, t
 
 
 @pytest.fixture(scope="module")
-def cycle_rows() -> dict[str, reports.CycleRow]:
+def cycle_rows() -> dict[tuple[str, str], reports.CycleRow]:
     rows, text = reports.cycle_report()
     assert "pid_step cycles per call" in text
-    return {row.target: row for row in rows}
+    return {(row.configuration, row.target): row for row in rows}
 
 
-def test_cycle_report_is_bit_exact_and_written_as_json(cycle_rows: dict[str, reports.CycleRow]) -> None:
+BUDGET = reports.REPORT_CONFIGS[0].name
+
+
+def test_cycle_report_is_bit_exact_and_written_as_json(cycle_rows: dict[tuple[str, str], reports.CycleRow]) -> None:
     for row in cycle_rows.values():
         assert row.bit_exact, row
         assert row.calls == sum(len(samples) for _, samples in vectors.cycle_workload())
         assert 0 < row.minimum <= row.mean <= row.maximum, row
     written = json.loads((REPORTS / "cycles.json").read_text())
-    assert [entry["target"] for entry in written] == [target.label for target in avrbuild.REPORT_TARGETS]
+    assert [(entry["configuration"], entry["target"]) for entry in written] == [
+        (config.name, target.label) for config in reports.REPORT_CONFIGS for target in config.targets]
+    # Compile-time selection: the budget configuration runs the kernel, the one with every feature the C.
+    assert cycle_rows[BUDGET, "atmega328p -Os asm kernel"].path == "asm kernel"
+    assert cycle_rows["every feature", "atmega328p -Os asm kernel"].path == "C"
 
 
-def test_cycle_gate_passes(cycle_rows: dict[str, reports.CycleRow]) -> None:
+def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) -> None:
     # simavr counts are deterministic, so a budget can be asserted, unlike a wall-clock time.
     assert reports.budget_failures(list(cycle_rows.values())) == []
-    gated = [label for label in cycle_rows if reports.is_gated(label)]
-    assert len(gated) == len(avrbuild.REPORT_TARGETS) - 1  # only the portable C at -O2 is exempt
-    assert cycle_rows["atmega328p -O2 asm kernel"].maximum <= reports.AVR221["atmega328p -O2"].cycles_max
+    gated = [budget for budget in reports.CYCLE_BUDGETS if budget.gated]
+    assert {(budget.configuration, budget.target) for budget in gated} <= cycle_rows.keys()
+    assert all(cycle_rows[budget.configuration, budget.target].maximum <= budget.maximum for budget in gated)
+    # Every build of the budget configuration beats AVR221's worst case at the same flags.
+    for (configuration, _), row in cycle_rows.items():
+        if configuration == BUDGET:
+            assert row.maximum < reports.AVR221[row.flags].cycles_max, row
+    # A PI with the derivative off costs no more than the PID.
+    pi, pid = cycle_rows["PI", "atmega328p -Os asm kernel"], cycle_rows[BUDGET, "atmega328p -Os asm kernel"]
+    assert pi.maximum <= pid.maximum
 
 
-def test_assembly_kernel_is_used_only_where_there_is_mul() -> None:
+def test_assembly_kernel_is_used_only_where_there_is_mul(example_header: Path) -> None:
     def step_bytes(target: Target) -> bytes:
-        elf = avrbuild.vector_runner(target)
+        elf = avrbuild.vector_runner(target, example_header)
         listing = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True, check=True).stdout
         body = listing.split("<pid_step>:", 1)[1].split("\n\n", 1)[0]
-        return body.encode()
+        # The instructions, without addresses and encodings: the manual-mode jump target moves with the C.
+        return "\n".join(line.split("\t", 2)[-1].split(";")[0] for line in body.splitlines()
+                         if "\t" in line and "pid_step_manual" not in line).encode()
 
     kernel = step_bytes(Target("atmega328p", "-Os"))
     assert b"mul\t" in kernel and b"call" not in kernel  # inline MULs, no libgcc helper
@@ -111,12 +150,16 @@ def test_assembly_kernel_is_used_only_where_there_is_mul() -> None:
 def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path) -> None:
     elf = avrbuild.demo_app(example_header, Target("atmega328p", "-Os"))
     rows, text = reports.size_report(elf)
-    listing = subprocess.run(["avr-nm", "-S", str(avrbuild.vector_runner(avrbuild.REPORT_TARGETS[0]))],
-                             capture_output=True, text=True, check=True).stdout
+    budget_row = rows[0]
+    assert (budget_row.configuration, budget_row.target) == (BUDGET, "atmega328p -Os asm kernel")
+    runner_elf = avrbuild.vector_runner(avrbuild.REPORT_TARGETS[0], example_header)
+    listing = subprocess.run(["avr-nm", "-S", str(runner_elf)], capture_output=True, text=True, check=True).stdout
     nm_size = next(int(line.split()[1], 16) for line in listing.splitlines() if line.endswith(" pid_step"))
-    assert rows[0].pid_step == nm_size  # the disassembly-based size agrees with the symbol table
-    assert rows[0].with_helpers == rows[0].pid_step + sum(rows[0].helpers.values())
-    assert all(name.startswith("__") for row in rows for name in row.helpers)
-    # 14 bytes of pid_params_t, integral and three derived int32 limits, the last measurement and its flag.
-    assert {row.state_ram for row in rows} == {14 + 4 * 4 + 2 + 1}
+    assert budget_row.pid_step == nm_size  # the disassembly-based size agrees with the symbol table
+    assert budget_row.with_helpers == budget_row.pid_step + sum(budget_row.helpers.values())
+    assert budget_row.helpers == {}  # the kernel calls nothing but, in manual mode, pid_step_manual
+    assert reports.size_failures(rows) == []
+    # pid_state_t: 18 bytes of pid_params_t, the integral and two output thresholds (int32), the last
+    # setpoint, measurement and manual output (int16) and the flags byte.
+    assert budget_row.state_ram == 18 + 3 * 4 + 3 * 2 + 1 and budget_row.params_ram == 18
     assert "demo firmware" in text and (REPORTS / "size.json").exists()

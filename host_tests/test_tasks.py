@@ -15,10 +15,10 @@ from conftest import HostBuild
 def test_host_build_reads_the_macros_of_the_generated_header(host_build: HostBuild) -> None:
     # The cdef declares these as `#define X ...`: the values come from compiling pid_config.h.
     lib = host_build.module.lib
-    assert (lib.PID_P_FACTOR, lib.PID_I_FACTOR, lib.PID_D_FACTOR) == (256, 51, 512)
-    assert (lib.PID_OUTPUT_MIN, lib.PID_OUTPUT_MAX, lib.PID_MAX_I_TERM) == (0, 1023, 128 * 1023)
-    assert lib.PID_SCALING_FACTOR == 128 and lib.PID_API_VERSION == API_VERSION
-    assert lib.PID_MAX_I_TERM_LIMIT == 1 << 28
+    assert (lib.PID_P_FACTOR, lib.PID_I_FACTOR, lib.PID_D_FACTOR) == (256, 13107, 512)
+    assert (lib.PID_OUTPUT_MIN, lib.PID_OUTPUT_MAX, lib.PID_INTEGRAL_MAX) == (0, 1023, 1023 << 15)
+    assert (lib.PID_SUM_SHIFT, lib.PID_INTEGRAL_SHIFT_DOWN) == (7, 8) and lib.PID_API_VERSION == API_VERSION
+    assert lib.PID_INTEGRAL_LIMIT == 1 << 29 and lib.PID_KERNEL_LAYOUT == 1
 
 
 def test_setup_without_root_prints_the_apt_command_and_exits_2(monkeypatch: pytest.MonkeyPatch) -> None:

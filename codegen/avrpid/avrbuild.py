@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 import subprocess
 from collections.abc import Sequence
@@ -90,10 +91,12 @@ def demo_app(config_header: Path, target: Target, output: Path | None = None) ->
                        output, target, [config_header.parent])
 
 
-def vector_runner(target: Target) -> Path:
-    """The simavr test harness (firmware/harness) for ``target``."""
+def vector_runner(target: Target, config_header: Path) -> Path:
+    """The simavr test harness (firmware/harness) for ``target``, in the layout of ``config_header``."""
+    digest = hashlib.sha256(config_header.read_bytes()).hexdigest()[:10]
     return compile_elf([*AVR_LIBRARY_SOURCES, FIRMWARE / "harness" / "vector_runner.c"],
-                       BUILD / "harness" / f"vector_runner_{target.slug}.elf", target)
+                       BUILD / "harness" / f"vector_runner_{target.slug}_{digest}.elf", target,
+                       [config_header.resolve().parent])
 
 
 @dataclass(frozen=True)
@@ -141,12 +144,12 @@ _NO_FALL_THROUGH = {"ret", "reti", "rjmp", "jmp", "ijmp", "eijmp"}
 _CALL = re.compile(r"\b(?:r?call|r?jmp)\s+[^;]*;\s*0x[0-9a-f]+ <([^>+]+)>")
 
 
-def function_closure(elf: Path, root: str) -> dict[str, int]:
+def function_closure(elf: Path, root: str, exclude: frozenset[str] | set[str] = frozenset()) -> dict[str, int]:
     """``root`` and every function it calls or jumps to, transitively, with their byte sizes.
 
     Sizes come from the disassembly (label to next label), because libgcc's
     assembly helpers carry no symbol sizes; a label whose code runs on into the
-    next one pulls that one in too.
+    next one pulls that one in too. Functions in ``exclude`` and what only they call are left out.
     """
     listing = _run(["avr-objdump", "-d", str(elf)]).splitlines()
     starts: list[tuple[int, str]] = []
@@ -173,7 +176,7 @@ def function_closure(elf: Path, root: str) -> dict[str, int]:
     pending = [root]
     while pending:
         name = pending.pop()
-        if name in closure or name not in sizes:
+        if name in closure or name not in sizes or name in exclude:
             continue
         closure[name] = sizes[name]
         pending.extend(callees.get(name, ()) - {name})

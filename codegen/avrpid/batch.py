@@ -5,29 +5,31 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
-from . import cbuild
+from . import cbuild, header
 from . import simulation as sim
-from .host import API_CDEF, macro_names
+from .host import api_cdef, layout_of, macro_names, params_values
 from .model import PidParams
 from .paths import INCLUDE, LIBRARY_SOURCES
 
 _HERE = Path(__file__).resolve().parent
 
 
-def build() -> ModuleType:
-    header = (_HERE / "batch.h").read_text()
-    declarations = "\n".join(line for line in header.splitlines()
+def build(config_header: Path) -> ModuleType:
+    """batch.c and pid.c compiled against ``config_header`` (a generated pid_config.h)."""
+    config_header = config_header.resolve()
+    text = (_HERE / "batch.h").read_text()
+    declarations = "\n".join(line for line in text.splitlines()
                              if not line.lstrip().startswith("#") and "enum" not in line)
-    cdef = API_CDEF.split("void avrpid_host_steps")[0] + declarations + "".join(
+    cdef = api_cdef(header.read_layout(config_header)) + declarations + "".join(
         f"#define {name} ...\n" for name in ("AVRPID_BATCH_MAX_STATES", "AVRPID_BATCH_MAX_DEAD_TIME",
-                                             *macro_names(INCLUDE / "pid.h")))
+                                             *macro_names(INCLUDE / "pid.h", config_header)))
     return cbuild.build(
         "_avrpid_batch",
         cdef,
         '#include "batch.h"',
         sources=[*LIBRARY_SOURCES, _HERE / "batch.c"],
-        include_dirs=[INCLUDE, _HERE],
-        depends=[INCLUDE / "pid.h", _HERE / "batch.h"],
+        include_dirs=[INCLUDE, _HERE, config_header.parent],
+        depends=[INCLUDE / "pid.h", _HERE / "batch.h", config_header],
         compile_args=["-O2"],
         libraries=["m"],
     )
@@ -51,9 +53,7 @@ class BatchRun:
             self._description.c[i] = plant.c[i]
         self._description.dead_time_samples = plant.dead_time_samples
         self._description.measurement_min, self._description.measurement_max = measurement_limits
-        self._params = ffi.new("pid_params_t *", {
-            "p_factor": params.p_factor, "i_factor": params.i_factor, "d_factor": params.d_factor,
-            "output_min": params.output_min, "output_max": params.output_max, "max_i_term": params.max_i_term})
+        self._params = ffi.new("pid_params_t *", params_values(params, layout_of(module)))
         self._state = ffi.new("pid_state_t *")
         self.count = len(setpoints)
         self._setpoints = ffi.new("int16_t[]", setpoints)

@@ -11,9 +11,9 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from . import batch, config, factors, model, pil_report
+from . import batch, config, factors, header, model, pil_report
 from . import simulation as sim
-from .paths import REPORTS
+from .paths import BUILD, REPORTS
 
 _CONFIG = """\
 [pid]
@@ -51,11 +51,13 @@ def closed_loop_rates(batch_steps: int = 20_000_000, python_steps: int = 200_000
     derived = factors.derive(config.parse(_CONFIG, "bench"))
     gains = derived.config.gains
     # Buffers are filled before the clock starts: the rate is the simulation's, not list conversion's.
-    prepared = batch.BatchRun(batch.build(), derived.params, _plant(), [400] * batch_steps)
+    header_path = BUILD / "bench" / "pid_config.h"
+    header.write_if_changed(header_path, header.render(derived, _CONFIG))
+    prepared = batch.BatchRun(batch.build(header_path), derived.params, _plant(), [400] * batch_steps)
     rates = [_timed("C batch (pid.c + plant in C, via cffi)", batch_steps, prepared.execute)]
 
     def python_model() -> None:
-        controller = model.Pid(derived.params)
+        controller = model.Pid(derived.layout, derived.params)
         sim.closed_loop(controller.step, _plant(), [400.0] * python_steps)
 
     rates.append(_timed("pure Python (avrpid.model + plant)", python_steps, python_model))

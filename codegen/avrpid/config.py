@@ -27,10 +27,11 @@ ZIEGLER_NICHOLS: dict[str, tuple[float, float, float]] = {
 KNOWN_MCUS: dict[str, int] = {"atmega328p": 20_000_000, "attiny85": 20_000_000}
 
 _ALLOWED_KEYS: dict[str, set[str]] = {
-    "": {"pid", "output", "target"},
-    "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols"},
+    "": {"pid", "output", "anti_windup", "target"},
+    "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols", "b", "c", "n", "direction"},
     "pid.ziegler_nichols": {"controller", "kc", "pc"},
     "output": {"min", "max", "max_i_term"},
+    "anti_windup": {"method", "kt", "tt"},
     "target": {"mcu", "f_cpu"},
 }
 
@@ -53,16 +54,25 @@ class Gains:
     kd: float  # seconds (Kp·Td)
 
     @property
-    def p_factor_exact(self) -> float:
-        return 128.0 * self.kp
+    def per_sample(self) -> tuple[float, float, float]:
+        """Kp, Ki·T and Kd/T: what the P, I and D factors represent, per count of error and per sample."""
+        return self.kp, self.ki * self.sample_period, self.kd / self.sample_period
 
-    @property
-    def i_factor_exact(self) -> float:
-        return 128.0 * self.ki * self.sample_period
 
-    @property
-    def d_factor_exact(self) -> float:
-        return 128.0 * self.kd / self.sample_period
+ANTI_WINDUP_METHODS = ("clamp", "back-calculation")
+DIRECTIONS = ("direct", "reverse")
+
+
+@dataclass(frozen=True)
+class Structure:
+    """How the terms are formed, beyond the gains: the options of issue 3."""
+
+    setpoint_weight_p: float = 1.0  # b
+    setpoint_weight_d: float = 0.0  # c
+    filter_ratio: float | None = None  # N: the derivative filter's time constant is Td/N; None = off
+    reverse: bool = False
+    anti_windup: str = "clamp"
+    tracking_time: float | None = None  # Tt in seconds, with back-calculation
 
 
 @dataclass(frozen=True)
@@ -76,6 +86,7 @@ class Config:
     max_i_term: int | None  # output units; None = default (see factors.py)
     mcu: str
     f_cpu: int
+    structure: Structure = Structure()
 
 
 def _number(table: dict[str, Any], key: str, field: str) -> float | None:
@@ -148,8 +159,8 @@ def _gains(pid: dict[str, Any]) -> tuple[Gains, str, tuple[str, str, str]]:
         raise ConfigError("pid.kp", "missing; give kp, or a [pid.ziegler_nichols] table")
     if kp < 0:
         raise ConfigError(
-            "pid.kp", f"must be >= 0 (got {kp:g}); negative gains are not supported, swap "
-            "setpoint and measurement for a reverse-acting loop"
+            "pid.kp", f"must be >= 0 (got {kp:g}); negative gains are not supported; "
+            "for a reverse-acting loop set pid.direction = \"reverse\""
         )
     ti = _non_negative(_number(pid, "ti", "pid.ti"), "pid.ti", "use 0 or omit it for no integral action")
     td = _non_negative(_number(pid, "td", "pid.td"), "pid.td", "use 0 or omit it for no derivative action")
@@ -215,6 +226,72 @@ def _target(target: dict[str, Any]) -> tuple[str, int]:
     return mcu, f_cpu
 
 
+def _weight(pid: dict[str, Any], key: str, default: float, needs: float, what: str) -> float:
+    field = f"pid.{key}"
+    value = _number(pid, key, field)
+    if value is None:
+        return default
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(field, f"must be within 0..1 (got {value:g}); {what}")
+    if needs == 0 and value != default:
+        raise ConfigError(field, f"weights a term this controller does not have; remove pid.{key} or add that action")
+    return value
+
+
+def _structure(document: dict[str, Any], gains: Gains) -> Structure:
+    pid = document["pid"]
+    b = _weight(pid, "b", 1.0, gains.kp, "b = 1 is proportional on error, 0 proportional on measurement")
+    c = _weight(pid, "c", 0.0, gains.kd, "c = 0 is derivative on measurement (the default), 1 on error")
+    filter_ratio = _number(pid, "n", "pid.n")
+    if filter_ratio is not None:
+        if filter_ratio <= 0:
+            raise ConfigError("pid.n", f"must be > 0 (got {filter_ratio:g}); the filter time constant is Td/N, "
+                              "typically N = 5..20; omit n for no filter")
+        if gains.kd == 0:
+            raise ConfigError("pid.n", "filters the derivative, but there is no derivative action; "
+                              "remove pid.n or give pid.td")
+    direction = pid.get("direction", "direct")
+    if direction not in DIRECTIONS:
+        raise ConfigError("pid.direction", f"must be \"direct\" or \"reverse\" (got {direction!r}); "
+                          "reverse is for loops where more output lowers the measurement, such as cooling")
+
+    table = document.get("anti_windup", {})
+    kt = _number(table, "kt", "anti_windup.kt")
+    tt = _number(table, "tt", "anti_windup.tt")
+    if kt is not None and tt is not None:
+        raise ConfigError("anti_windup.tt", "given twice: give either kt (1/s) or tt = 1/kt (s), not both")
+    default_method = "back-calculation" if kt is not None or tt is not None else "clamp"
+    method = table.get("method", default_method)
+    if method not in ANTI_WINDUP_METHODS:
+        raise ConfigError("anti_windup.method", f"must be \"clamp\" or \"back-calculation\" (got {method!r})")
+    tracking_time: float | None = None
+    if method == "back-calculation":
+        if gains.ki == 0:
+            field = "anti_windup.kt" if kt is not None else "anti_windup.tt" if tt is not None else "anti_windup.method"
+            raise ConfigError(field, "back-calculation needs integral action; give pid.ti, or use method = \"clamp\"")
+        for value, key in ((kt, "kt"), (tt, "tt")):
+            if value is not None and value <= 0:
+                raise ConfigError(f"anti_windup.{key}", f"must be > 0 (got {value:g})")
+        if kt is not None:
+            tracking_time = 1.0 / kt
+        elif tt is not None:
+            tracking_time = tt
+        else:
+            # Astrom and Hagglund's rule of thumb: Tt = sqrt(Ti*Td), or Ti without derivative action.
+            ti = gains.kp / gains.ki
+            td = gains.kd / gains.kp if gains.kp else 0.0
+            tracking_time = math.sqrt(ti * td) if td else ti
+        if tracking_time < gains.sample_period:
+            key = "kt" if kt is not None else "tt"
+            raise ConfigError(f"anti_windup.{key}", f"tracking time {tracking_time:g} s is below the sample period "
+                              f"{gains.sample_period:g} s, which makes the loop ring; use tt >= T (kt <= 1/T)")
+    elif kt is not None or tt is not None:
+        key = "kt" if kt is not None else "tt"
+        raise ConfigError(f"anti_windup.{key}", "only back-calculation has a tracking gain; remove it or set "
+                          "method = \"back-calculation\"")
+    return Structure(b, c, filter_ratio, direction == "reverse", method, tracking_time)
+
+
 def read_toml(text: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
@@ -235,8 +312,9 @@ def from_document(document: dict[str, Any], source: str) -> Config:
         raise ConfigError("pid", "missing [pid] table with sample_period and gains")
     gains, origin, fields = _gains(document["pid"])
     low, high, max_i_term = _output(document.get("output", {}))
+    structure = _structure(document, gains)
     mcu, f_cpu = _target(document.get("target", {}))
-    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu)
+    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu, structure)
 
 
 def read_file(path: Path) -> str:

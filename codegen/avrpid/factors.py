@@ -5,11 +5,12 @@ Pure functions: configuration in, numbers and warnings out. No I/O.
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .config import INT16_MAX, Config, ConfigError
-from .model import MAX_I_TERM_LIMIT, SCALING_FACTOR, PidParams
+from .model import INTEGRAL_LIMIT, SUM_SHIFT_MAX, UNIT_FRACTION_MAX, Layout, PidParams
 from .simulation import FloatPid
 
 #: Above this relative quantisation error a factor earns a warning.
@@ -20,16 +21,33 @@ TIMER0_PRESCALERS = (1, 8, 64, 256, 1024)
 MIN_TIMER_INTERRUPT_CYCLES = 1000
 
 
+#: A factor with fewer significant bits than this is "coarse" unless it is exact (issue 3: >= 10 bits).
+MIN_SIGNIFICANT_BITS = 10
+
+
 @dataclass(frozen=True)
 class Factor:
-    name: str  # "P", "I" or "D"
-    exact: float  # 128 x physical gain, before rounding
+    name: str  # "P", "I", "D", "Pb", "Dc", "filter" or "tracking"
+    physical: float  # the quantity the factor stands for, e.g. Ki·T per count of error
+    shift: int  # value = round(physical · 2^shift)
     value: int
+
+    @property
+    def exact(self) -> float:
+        return self.physical * 2.0**self.shift
+
+    @property
+    def quantised(self) -> float:
+        return self.value / 2.0**self.shift
 
     @property
     def relative_error(self) -> float:
         """(quantised - exact) / exact; 0 for a gain that is exactly 0."""
         return (self.value - self.exact) / self.exact if self.exact else 0.0
+
+    @property
+    def fine_enough(self) -> bool:
+        return self.value == self.exact or self.value >= 1 << (MIN_SIGNIFICANT_BITS - 1)
 
 
 @dataclass(frozen=True)
@@ -48,60 +66,166 @@ class DemoTimer:
 @dataclass(frozen=True)
 class Derived:
     config: Config
-    factors: tuple[Factor, Factor, Factor]
-    max_i_term: int  # 1/128 output units, as the firmware holds it
+    layout: Layout
+    factors: tuple[Factor, ...]  # P, I, D, then the optional ones the layout uses
+    integral_limits: tuple[int, int]  # output units
     timer: DemoTimer
     warnings: tuple[str, ...]
 
+    def factor(self, name: str) -> Factor | None:
+        return next((factor for factor in self.factors if factor.name == name), None)
+
+    def _value(self, name: str) -> int:
+        factor = self.factor(name)
+        return factor.value if factor else 0
+
+    @property
+    def integral_range(self) -> tuple[int, int]:
+        """The integral limits in the integral's own units, as pid_params_t holds them."""
+        low, high = self.integral_limits
+        return low << self.layout.integral_shift, high << self.layout.integral_shift
+
     @property
     def params(self) -> PidParams:
-        p, i, d = (factor.value for factor in self.factors)
-        return PidParams(p, i, d, self.config.output_min, self.config.output_max, self.max_i_term)
+        low, high = self.integral_range
+        return PidParams(self._value("P"), self._value("I"), self._value("D"), self.config.output_min,
+                         self.config.output_max, low, high, self._value("Pb"), self._value("Dc"),
+                         self._value("filter"), self._value("tracking"))
 
     def ideal_controller(self) -> FloatPid:
-        """The floating-point PID with these physical gains and limits, before any quantisation."""
-        gains, config = self.config.gains, self.config
+        """The floating-point PID with these physical gains, structure and limits, before any quantisation."""
+        gains, config, structure = self.config.gains, self.config, self.config.structure
+        low, high = self.integral_limits
         return FloatPid(gains.kp, gains.ki, gains.kd, gains.sample_period, config.output_min, config.output_max,
-                        self.max_i_term / SCALING_FACTOR)
+                        low, high, structure.setpoint_weight_p, structure.setpoint_weight_d,
+                        gains.kd / gains.kp / structure.filter_ratio if structure.filter_ratio else 0.0,
+                        structure.tracking_time, structure.reverse)
 
     @property
     def max_sum_error(self) -> int:
-        """AVR221's maxSumError: the error-sum bound equivalent to max_i_term (0 without I)."""
-        i_factor = self.factors[1].value
-        return self.max_i_term // i_factor if i_factor else 0
+        """AVR221's maxSumError: the error-sum bound equivalent to the integral limit (0 without I)."""
+        i_factor = self._value("I")
+        return max(-self.integral_range[0], self.integral_range[1]) // i_factor if i_factor else 0
 
 
 def round_half_up(value: float) -> int:
     return math.floor(value + 0.5)
 
 
-def _factor(name: str, exact: float, field: str) -> Factor:
-    value = round_half_up(exact)
-    if value > INT16_MAX:
-        raise ConfigError(
-            field,
-            f"{name} factor round({exact:.6g}) = {value} exceeds {INT16_MAX}; "
-            f"reduce this gain by a factor of {value / INT16_MAX:.3g} or more",
-        )
-    if exact > 0 and value == 0:
-        raise ConfigError(
-            field,
-            f"{name} factor {exact:.3g} rounds to 0, so this action would vanish; "
-            f"raise the gain (or the sample period) by a factor of {0.5 / exact:.3g} or more",
-        )
-    return Factor(name, exact, value)
+def _quantise(name: str, physical: float, shift: int) -> Factor:
+    return Factor(name, physical, shift, round_half_up(physical * 2.0**shift))
 
 
-def _max_i_term(config: Config) -> int:
-    if config.max_i_term is None:
-        # Enough integral to drive the output to either limit, and no more.
-        return SCALING_FACTOR * max(abs(config.output_min), abs(config.output_max))
-    limit = MAX_I_TERM_LIMIT // SCALING_FACTOR
-    if config.max_i_term > limit:
-        raise ConfigError(
-            "output.max_i_term", f"must be at most {limit} output units (got {config.max_i_term})"
-        )
-    return SCALING_FACTOR * config.max_i_term
+@dataclass(frozen=True)
+class _Candidate:
+    layout: Layout
+    factors: tuple[Factor, Factor, Factor]
+
+    @property
+    def fits(self) -> bool:
+        return all(0 < factor.value <= INT16_MAX for factor in self.factors if factor.physical)
+
+    @property
+    def fine_enough(self) -> bool:
+        return all(factor.fine_enough for factor in self.factors if factor.physical)
+
+    @property
+    def worst_error(self) -> float:
+        return max((abs(factor.relative_error) for factor in self.factors if factor.physical), default=0.0)
+
+    @property
+    def preference(self) -> tuple[int, ...]:
+        """Lower is better: AVR221's 128 scaling where it is exact enough, then the fewest shifts."""
+        layout = self.layout
+        avr221 = (layout.sum_shift, layout.p_shift_down, layout.d_shift_down) == (7, 0, 0)
+        return (0 if avr221 else 1, layout.p_shift_down + layout.d_shift_down, layout.integral_shift_down,
+                -min((factor.value.bit_length() for factor in self.factors if factor.physical), default=0),
+                -layout.sum_shift)
+
+
+def _scalings(config: Config, integral_limits: tuple[int, int]) -> list[_Candidate]:
+    """Every scaling the firmware supports under which the integral limits fit."""
+    kp, ki_t, kd_t = config.gains.per_sample
+    span = max(abs(limit) for limit in integral_limits)
+    candidates = []
+    byte_shifts = (0, 8, 16)
+    for sum_shift, p_down, d_down, i_down in itertools.product(range(SUM_SHIFT_MAX + 1), *[byte_shifts] * 3):
+        if span << (sum_shift + i_down) > INTEGRAL_LIMIT:
+            continue
+        layout = Layout(sum_shift, p_down, d_down, i_down)
+        candidates.append(_Candidate(layout, (
+            _quantise("P", kp, sum_shift + p_down),
+            _quantise("I", ki_t, sum_shift + i_down),
+            _quantise("D", kd_t, sum_shift + d_down),
+        )))
+    return candidates
+
+
+def choose_scaling(config: Config, integral_limits: tuple[int, int]) -> _Candidate:
+    """The scaling for ``config``: every factor exact or >= 10 significant bits if possible, else the best."""
+    candidates = [candidate for candidate in _scalings(config, integral_limits) if candidate.fits]
+    if not candidates:
+        raise _unrepresentable(config, integral_limits)
+    fine = [candidate for candidate in candidates if candidate.fine_enough]
+    if fine:
+        return min(fine, key=lambda candidate: candidate.preference)
+    return min(candidates, key=lambda candidate: (candidate.worst_error, candidate.preference))
+
+
+def _unrepresentable(config: Config, integral_limits: tuple[int, int]) -> ConfigError:
+    """The most useful error when no scaling represents every gain."""
+    everything = _scalings(config, integral_limits)
+    for index, (name, field) in enumerate(zip(("P", "I", "D"), config.term_fields)):
+        values = [candidate.factors[index] for candidate in everything if candidate.factors[index].physical]
+        if values and all(factor.value > INT16_MAX for factor in values):
+            smallest = min(values, key=lambda factor: factor.value)
+            return ConfigError(field, f"{name} factor {smallest.exact:.6g} exceeds {INT16_MAX} even at the "
+                               f"coarsest scaling; reduce this gain by a factor of {smallest.value / INT16_MAX:.3g} "
+                               "or more")
+        if values and all(factor.value == 0 for factor in values):
+            largest = max(values, key=lambda factor: factor.exact)
+            return ConfigError(field, f"{name} factor {largest.exact:.3g} rounds to 0 even at the finest scaling "
+                               f"the integral limits allow, so this action would vanish; raise the gain (or the "
+                               f"sample period) by a factor of {0.5 / largest.exact:.3g} or more, or narrow "
+                               "[output] min/max or max_i_term")
+    return ConfigError(config.term_fields[0], "the P, I and D gains span too wide a range to share one "
+                       "fixed-point scaling; bring Ti and Td closer to the sample period")
+
+
+def _integral_limits(config: Config) -> tuple[int, int]:
+    """The integral's limits in output units: the output range, narrowed by max_i_term if given."""
+    low, high = config.output_min, config.output_max
+    if config.max_i_term is not None:
+        low, high = max(low, -config.max_i_term), min(high, config.max_i_term)
+        if low > high:
+            raise ConfigError("output.max_i_term", f"{config.max_i_term} leaves no integral within the output "
+                              f"range {config.output_min}..{config.output_max}; raise it or omit it")
+    return low, high
+
+
+def _structure_factors(config: Config, p: Factor, d: Factor) -> tuple[list[Factor], list[str]]:
+    structure, period = config.structure, config.gains.sample_period
+    factors: list[Factor] = []
+    warnings: list[str] = []
+    if structure.setpoint_weight_p not in (0.0, 1.0):
+        factors.append(Factor("Pb", structure.setpoint_weight_p * p.quantised, p.shift,
+                              round_half_up(structure.setpoint_weight_p * p.value)))
+    if structure.setpoint_weight_d not in (0.0, 1.0):
+        factors.append(Factor("Dc", structure.setpoint_weight_d * d.quantised, d.shift,
+                              round_half_up(structure.setpoint_weight_d * d.value)))
+    if structure.filter_ratio is not None:
+        time_constant = config.gains.kd / config.gains.kp / structure.filter_ratio
+        step = _quantise("filter", period / (period + time_constant), 16)
+        if step.value > UNIT_FRACTION_MAX:
+            warnings.append(f"pid.n: the filter time constant Td/N = {time_constant:.3g} s is far below T; "
+                            "the filter does almost nothing")
+            step = Factor("filter", step.physical, 16, UNIT_FRACTION_MAX)
+        factors.append(step)
+    if structure.tracking_time is not None:
+        factors.append(_quantise("tracking", min(1.0, period / structure.tracking_time), 16))
+        if factors[-1].value > UNIT_FRACTION_MAX:
+            factors[-1] = Factor("tracking", factors[-1].physical, 16, UNIT_FRACTION_MAX)
+    return factors, warnings
 
 
 def demo_timer(period: float, f_cpu: int) -> DemoTimer:
@@ -131,24 +255,30 @@ def demo_timer(period: float, f_cpu: int) -> DemoTimer:
 
 def derive(config: Config) -> Derived:
     """Quantise ``config``; raises ConfigError for values the firmware cannot represent."""
-    gains = config.gains
-    p_field, i_field, d_field = config.term_fields
-    factors = (
-        _factor("P", gains.p_factor_exact, p_field),
-        _factor("I", gains.i_factor_exact, i_field),
-        _factor("D", gains.d_factor_exact, d_field),
+    integral_limits = _integral_limits(config)
+    scaling = choose_scaling(config, integral_limits)
+    structure = config.structure
+    weights = {0.0: "zero", 1.0: "one"}
+    layout = replace(
+        scaling.layout, reverse=structure.reverse,
+        setpoint_weight_p=weights.get(structure.setpoint_weight_p, "fraction"),
+        setpoint_weight_d=weights.get(structure.setpoint_weight_d, "fraction"),
+        derivative_filter=structure.filter_ratio is not None,
+        back_calculation=structure.anti_windup == "back-calculation",
     )
-    timer = demo_timer(gains.sample_period, config.f_cpu)
+    p, i, d = scaling.factors
+    extra, warnings = _structure_factors(config, p, d)
+    timer = demo_timer(config.gains.sample_period, config.f_cpu)
     warnings = [
         f"{field}: {factor.name} factor {factor.exact:.6g} quantised to {factor.value} "
         f"({100 * factor.relative_error:+.2f} %); the loop will not behave as designed"
-        for factor, field in zip(factors, config.term_fields)
+        for factor, field in zip(scaling.factors, config.term_fields)
         if abs(factor.relative_error) > WARN_RELATIVE_ERROR
-    ]
-    timer_error = timer.relative_error(gains.sample_period)
+    ] + warnings
+    timer_error = timer.relative_error(config.gains.sample_period)
     if abs(timer_error) > WARN_RELATIVE_ERROR:
         warnings.append(
             f"pid.sample_period: the demo app's Timer0 achieves {timer.achieved_period:.6g} s "
             f"({100 * timer_error:+.2f} %) at f_cpu = {config.f_cpu} Hz"
         )
-    return Derived(config, factors, _max_i_term(config), timer, tuple(warnings))
+    return Derived(config, layout, (p, i, d, *extra), integral_limits, timer, tuple(warnings))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +17,7 @@ import jinja2
 
 from . import API_VERSION, __version__
 from .factors import Derived, Factor
-from .model import SCALING_FACTOR
+from .model import Layout
 
 
 @dataclass(frozen=True)
@@ -32,36 +33,73 @@ class Section:
     lines: tuple[str, ...]
 
 
+_FACTOR_MACROS = {
+    "P": ("PID_P_FACTOR", "Kp"),
+    "I": ("PID_I_FACTOR", "Ki*T = Kp*T/Ti"),
+    "D": ("PID_D_FACTOR", "Kd/T = Kp*Td/T"),
+    "Pb": ("PID_P_SETPOINT_FACTOR", "b*Kp"),
+    "Dc": ("PID_D_SETPOINT_FACTOR", "c*Kd/T"),
+    "filter": ("PID_FILTER_FACTOR", "T/(T + Td/N)"),
+    "tracking": ("PID_TRACKING_FACTOR", "T/Tt"),
+}
+_WEIGHT_MACROS = {"zero": "PID_WEIGHT_ZERO", "one": "PID_WEIGHT_ONE", "fraction": "PID_WEIGHT_FRACTION"}
+
+
 def _quantisation(factor: Factor, physical: str) -> str:
-    quantised = factor.value / SCALING_FACTOR
-    exact = factor.exact / SCALING_FACTOR
+    scale = f"x 2^{factor.shift}"
     if factor.value == factor.exact:
-        return f"{physical} = {exact:.6g}, exact"
-    return f"{physical} = {exact:.6g} -> {quantised:.6g} ({100 * factor.relative_error:+.3f} %)"
+        return f"{physical} = {factor.physical:.6g} {scale}, exact"
+    return (f"{physical} = {factor.physical:.6g} {scale} -> {factor.quantised:.6g} "
+            f"({100 * factor.relative_error:+.3f} %, {factor.value.bit_length()} bits)")
 
 
 def _sections(derived: Derived) -> list[tuple[str, list[Macro]]]:
-    config = derived.config
+    config, layout = derived.config, derived.layout
     period = config.gains.sample_period
-    p, i, d = derived.factors
     timer = derived.timer
+    integral_low, integral_high = derived.integral_range
+    limit_low, limit_high = derived.integral_limits
+    structure = config.structure
     return [
         ("Sample period", [
             Macro("PID_SAMPLE_PERIOD_US", f"{round(period * 1e6)}UL", f"T = {period:g} s"),
         ]),
-        ("Factors: gain x PID_SCALING_FACTOR, rounded to nearest", [
-            Macro("PID_SCALING_FACTOR", str(SCALING_FACTOR), "factor resolution 1/128"),
-            Macro("PID_P_FACTOR", str(p.value), _quantisation(p, "Kp")),
-            Macro("PID_I_FACTOR", str(i.value), _quantisation(i, "Ki*T = Kp*T/Ti")),
-            Macro("PID_D_FACTOR", str(d.value), _quantisation(d, "Kd/T = Kp*Td/T")),
+        ("Scaling, chosen per term so that each factor is exact or keeps >= 10 significant bits", [
+            Macro("PID_SUM_SHIFT", str(layout.sum_shift), f"the sum of the terms is in 1/{1 << layout.sum_shift} "
+                  "output counts" + (" (AVR221's 128)" if layout.sum_shift == 7 else "")),
+            Macro("PID_P_SHIFT_DOWN", str(layout.p_shift_down), "bits the P product is shifted down into the sum"),
+            Macro("PID_D_SHIFT_DOWN", str(layout.d_shift_down), "bits the D product is shifted down into the sum"),
+            Macro("PID_INTEGRAL_SHIFT_DOWN", str(layout.integral_shift_down),
+                  f"integral in 1/{1 << layout.integral_shift} output counts"),
+        ]),
+        ("Structure: what compiles in", [
+            Macro("PID_REVERSE_ACTING", str(int(layout.reverse)),
+                  "more output lowers the measurement" if layout.reverse else "more output raises the measurement"),
+            Macro("PID_SETPOINT_WEIGHT_P", _WEIGHT_MACROS[layout.setpoint_weight_p],
+                  f"b = {structure.setpoint_weight_p:g}" + (", proportional on measurement"
+                                                             if layout.setpoint_weight_p == "zero" else "")),
+            Macro("PID_SETPOINT_WEIGHT_D", _WEIGHT_MACROS[layout.setpoint_weight_d],
+                  f"c = {structure.setpoint_weight_d:g}" + (", derivative on measurement"
+                                                             if layout.setpoint_weight_d == "zero" else "")),
+            Macro("PID_DERIVATIVE_FILTER", str(int(layout.derivative_filter)),
+                  f"first-order, N = {structure.filter_ratio:g}" if structure.filter_ratio else "off"),
+            Macro("PID_ANTI_WINDUP", "PID_ANTI_WINDUP_BACK_CALCULATION" if layout.back_calculation
+                  else "PID_ANTI_WINDUP_CLAMP",
+                  f"back-calculation, Tt = {structure.tracking_time:.6g} s" if structure.tracking_time
+                  else "conditional integration, integral within its limits"),
+        ]),
+        ("Factors: quantity x 2^shift, rounded half up", [
+            Macro(_FACTOR_MACROS[factor.name][0], str(factor.value),
+                  _quantisation(factor, _FACTOR_MACROS[factor.name][1]))
+            for factor in derived.factors
         ]),
         ("Limits", [
             Macro("PID_OUTPUT_MIN", str(config.output_min), "lowest controller output"),
             Macro("PID_OUTPUT_MAX", str(config.output_max), "highest controller output"),
-            Macro("PID_MAX_I_TERM", f"{derived.max_i_term}L",
-                  f"|integral| <= {derived.max_i_term // SCALING_FACTOR} output units x 128"),
+            Macro("PID_INTEGRAL_MIN", f"{integral_low}L", f"integral >= {limit_low} output counts"),
+            Macro("PID_INTEGRAL_MAX", f"{integral_high}L", f"integral <= {limit_high} output counts"),
             Macro("PID_MAX_SUM_ERROR", f"{derived.max_sum_error}L",
-                  "AVR221 maxSumError = PID_MAX_I_TERM / PID_I_FACTOR" if i.value
+                  "AVR221 maxSumError: integral limit / PID_I_FACTOR" if derived.params.i_factor
                   else "no integral action"),
         ]),
         (f"Demo app timing: Timer0 CTC on {config.mcu} at f_cpu = {config.f_cpu} Hz", [
@@ -73,6 +111,14 @@ def _sections(derived: Derived) -> list[tuple[str, list[Macro]]]:
                   f"({100 * timer.relative_error(period):+.4f} %)"),
         ]),
     ]
+
+
+def params_initialiser(derived: Derived) -> str:
+    """PID_PARAMS_INIT's braces, in pid_params_t's field order."""
+    names = ["PID_P_FACTOR", "PID_I_FACTOR", "PID_D_FACTOR", "PID_OUTPUT_MIN", "PID_OUTPUT_MAX",
+             "PID_INTEGRAL_MIN", "PID_INTEGRAL_MAX"]
+    names += [_FACTOR_MACROS[factor.name][0] for factor in derived.factors[3:]]
+    return "{ " + ", ".join(names) + " }"
 
 
 def _aligned(sections: list[tuple[str, list[Macro]]]) -> list[Section]:
@@ -108,6 +154,8 @@ def render(derived: Derived, source_text: str) -> str:
         source_digest=hashlib.sha256(source_text.encode("utf-8")).hexdigest(),
         gains_origin=derived.config.gains_origin,
         sections=_aligned(_sections(derived)),
+        params_init=params_initialiser(derived),
+        optional_factors=[_FACTOR_MACROS[factor.name][0] for factor in derived.factors[3:]],
     )
 
 
@@ -136,3 +184,24 @@ def write_if_changed(path: Path, text: str) -> bool:
         os.unlink(temporary)
         raise
     return True
+
+
+def _macro_values(text: str) -> dict[str, str]:
+    return dict(re.findall(r"^#define\s+(PID_[A-Z0-9_]+)[ \t]+(\S+)", text, re.MULTILINE))
+
+
+def read_layout(path: Path) -> Layout:
+    """The layout a generated pid_config.h selects, read back from its macros."""
+    values = _macro_values(path.read_text(encoding="utf-8"))
+    weights = {macro: name for name, macro in _WEIGHT_MACROS.items()}
+    return Layout(
+        sum_shift=int(values["PID_SUM_SHIFT"]),
+        p_shift_down=int(values["PID_P_SHIFT_DOWN"]),
+        d_shift_down=int(values["PID_D_SHIFT_DOWN"]),
+        integral_shift_down=int(values["PID_INTEGRAL_SHIFT_DOWN"]),
+        reverse=values["PID_REVERSE_ACTING"] == "1",
+        setpoint_weight_p=weights[values["PID_SETPOINT_WEIGHT_P"]],  # type: ignore[arg-type]
+        setpoint_weight_d=weights[values["PID_SETPOINT_WEIGHT_D"]],  # type: ignore[arg-type]
+        derivative_filter=values["PID_DERIVATIVE_FILTER"] == "1",
+        back_calculation=values["PID_ANTI_WINDUP"] == "PID_ANTI_WINDUP_BACK_CALCULATION",
+    )

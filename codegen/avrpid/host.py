@@ -12,8 +12,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Literal
 
-from . import cbuild
-from .model import PidParams
+from . import cbuild, header
+from .model import Layout, PidParams
 from .paths import INCLUDE, LIBRARY_SOURCES
 
 Variant = Literal["plain", "ubsan"]
@@ -23,23 +23,59 @@ _VARIANT_FLAGS: dict[str, tuple[list[str], list[str]]] = {
     "ubsan": (["-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all"], ["-fsanitize=undefined"]),
 }
 
-API_CDEF = """
-typedef struct {
+_OPTIONAL_FIELDS = {  # pid_params_t fields that only some layouts have, and the type of each
+    "p_setpoint_factor": "int16_t", "d_setpoint_factor": "int16_t",
+    "filter_factor": "uint16_t", "tracking_factor": "uint16_t",
+}
+
+
+def params_fields(layout: Layout) -> list[str]:
+    """pid_params_t's fields in this layout, in order."""
+    fields = ["p_factor", "i_factor", "d_factor", "output_min", "output_max", "integral_min", "integral_max"]
+    if layout.setpoint_weight_p == "fraction":
+        fields.append("p_setpoint_factor")
+    if layout.setpoint_weight_d == "fraction":
+        fields.append("d_setpoint_factor")
+    if layout.derivative_filter:
+        fields.append("filter_factor")
+    if layout.back_calculation:
+        fields.append("tracking_factor")
+    return fields
+
+
+def params_values(params: PidParams, layout: Layout) -> dict[str, int]:
+    return {name: getattr(params, name) for name in params_fields(layout)}
+
+
+def api_cdef(layout: Layout) -> str:
+    """The cdef of pid.h for this layout; cffi checks it against the real header when compiling."""
+    optional = "".join(f"    {_OPTIONAL_FIELDS[name]} {name};\n" for name in params_fields(layout)[7:])
+    return f"""
+typedef struct {{
     int16_t p_factor;
     int16_t i_factor;
     int16_t d_factor;
     int16_t output_min;
     int16_t output_max;
-    int32_t max_i_term;
-} pid_params_t;
-typedef struct {
+    int32_t integral_min;
+    int32_t integral_max;
+{optional}}} pid_params_t;
+typedef struct {{
     int32_t integral;
+    uint8_t flags;
     ...;
-} pid_state_t;
+}} pid_state_t;
 
 void pid_init(pid_state_t *state, const pid_params_t *params);
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
+void pid_set_params(pid_state_t *state, const pid_params_t *params);
+void pid_set_manual(pid_state_t *state, int16_t output);
+void pid_set_automatic(pid_state_t *state);
 void pid_reset_integrator(pid_state_t *state);
+"""
+
+
+_HOST_CDEF = """
 void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16_t *measurements,
                        int16_t *outputs, size_t count);
 """
@@ -47,7 +83,6 @@ void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16
 _SOURCE = """
 #include <stddef.h>
 #include "pid.h"
-#include "pid_config.h"
 
 /* Runs many steps per call from Python, so property tests are not bound by call overhead. */
 void avrpid_host_steps(pid_state_t *state, const int16_t *setpoints, const int16_t *measurements,
@@ -78,7 +113,7 @@ def build(config_header: Path, variant: Variant = "plain") -> ModuleType:
     macros = "".join(f"#define {name} ...\n" for name in macro_names(pid_header, config_header))
     return cbuild.build(
         f"_avrpid_host_{variant}",
-        API_CDEF + macros,
+        api_cdef(header.read_layout(config_header)) + _HOST_CDEF + macros,
         _SOURCE,
         sources=LIBRARY_SOURCES,
         include_dirs=[INCLUDE, config_header.parent],
@@ -88,18 +123,27 @@ def build(config_header: Path, variant: Variant = "plain") -> ModuleType:
     )
 
 
+def layout_of(module: ModuleType) -> Layout:
+    """The layout a compiled module was built with, from the macros its compiler saw."""
+    lib = module.lib
+    weights = {lib.PID_WEIGHT_ZERO: "zero", lib.PID_WEIGHT_ONE: "one", lib.PID_WEIGHT_FRACTION: "fraction"}
+    return Layout(lib.PID_SUM_SHIFT, lib.PID_P_SHIFT_DOWN, lib.PID_D_SHIFT_DOWN, lib.PID_INTEGRAL_SHIFT_DOWN,
+                  bool(lib.PID_REVERSE_ACTING), weights[lib.PID_SETPOINT_WEIGHT_P],
+                  weights[lib.PID_SETPOINT_WEIGHT_D], bool(lib.PID_DERIVATIVE_FILTER),
+                  lib.PID_ANTI_WINDUP == lib.PID_ANTI_WINDUP_BACK_CALCULATION)
+
+
 class HostPid:
     """One pid_state_t in a compiled module, with the model's interface."""
 
     def __init__(self, module: ModuleType, params: PidParams) -> None:
         self._ffi, self._lib = module.ffi, module.lib
+        self.layout = layout_of(module)
         self._state = self._ffi.new("pid_state_t *")
-        self._params = self._ffi.new("pid_params_t *", {
-            "p_factor": params.p_factor, "i_factor": params.i_factor, "d_factor": params.d_factor,
-            "output_min": params.output_min, "output_max": params.output_max,
-            "max_i_term": params.max_i_term,
-        })
-        self._lib.pid_init(self._state, self._params)
+        self._lib.pid_init(self._state, self._params(params))
+
+    def _params(self, params: PidParams) -> object:
+        return self._ffi.new("pid_params_t *", params_values(params, self.layout))
 
     def step(self, setpoint: int, measurement: int) -> int:
         return int(self._lib.pid_step(self._state, setpoint, measurement))
@@ -113,6 +157,15 @@ class HostPid:
 
     def reset_integrator(self) -> None:
         self._lib.pid_reset_integrator(self._state)
+
+    def set_params(self, params: PidParams) -> None:
+        self._lib.pid_set_params(self._state, self._params(params))
+
+    def set_manual(self, output: int) -> None:
+        self._lib.pid_set_manual(self._state, output)
+
+    def set_automatic(self) -> None:
+        self._lib.pid_set_automatic(self._state)
 
     @property
     def integral(self) -> int:

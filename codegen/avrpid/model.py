@@ -3,17 +3,30 @@
 Python integers do not overflow, so this states what the controller computes
 without any of the tricks the C needs to compute it in int32. The C must
 equal this bit for bit, on the host and on AVR; the tests check that.
+
+Numbers are fixed point. The sum of the terms, ``total``, is in units of
+2^-F output counts (F = ``Layout.sum_shift``). Each factor has its own scale:
+the P and D products are shifted down by 0, 8 or 16 bits into ``total``, and the
+integral (kept in output units, 2^-(F + integral_shift_down) counts) by
+0, 8 or 16. The generator picks the shifts so that every factor keeps at
+least 10 significant bits; with F = 7 and no shifts this is AVR221's scaling.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
-SCALING_SHIFT = 7
-SCALING_FACTOR = 1 << SCALING_SHIFT
 FACTOR_MAX = 32767
-MAX_I_TERM_LIMIT = 1 << 28
+UNIT_FRACTION_MAX = 65535  # filter and tracking factors: value / 65536
+#: |integral limits| are at most 2^29 (PID_INTEGRAL_LIMIT): what keeps int32 arithmetic exact.
+INTEGRAL_LIMIT = 1 << 29
+#: A term beyond this (2^30) outweighs any integral, so the output is the limit by its sign.
+DECISIVE_MAGNITUDE = 1 << 30
+SUM_SHIFT_MAX = 13
+
+Weight = Literal["zero", "one", "fraction"]
 
 
 def clamp(value: int, low: int, high: int) -> int:
@@ -21,52 +34,188 @@ def clamp(value: int, low: int, high: int) -> int:
 
 
 @dataclass(frozen=True)
+class Layout:
+    """The compile-time shape of the controller: the PID_* feature macros of pid_config.h."""
+
+    sum_shift: int = 7  # F
+    p_shift_down: int = 0  # 0, 8 or 16
+    d_shift_down: int = 0  # 0, 8 or 16
+    integral_shift_down: int = 0  # 0, 8 or 16
+    reverse: bool = False
+    setpoint_weight_p: Weight = "one"  # b
+    setpoint_weight_d: Weight = "zero"  # c
+    derivative_filter: bool = False
+    back_calculation: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.sum_shift <= SUM_SHIFT_MAX:
+            raise ValueError(f"sum_shift {self.sum_shift} outside 0..{SUM_SHIFT_MAX}")
+        if self.p_shift_down not in (0, 8, 16) or self.d_shift_down not in (0, 8, 16):
+            raise ValueError("p_shift_down and d_shift_down must be 0, 8 or 16")
+        if self.integral_shift_down not in (0, 8, 16):
+            raise ValueError("integral_shift_down must be 0, 8 or 16")
+
+    @property
+    def integral_shift(self) -> int:
+        """Fractional bits of the integral: it is in units of 2^-integral_shift output counts."""
+        return self.sum_shift + self.integral_shift_down
+
+    @property
+    def runs_assembly_kernel(self) -> bool:
+        """Whether AVR cores with MUL use pid_step_avr.S for this layout (pid.c decides the same)."""
+        return (self.setpoint_weight_p in ("one", "zero") and self.setpoint_weight_d == "zero"
+                and not self.derivative_filter and not self.back_calculation)
+
+
+@dataclass(frozen=True)
 class PidParams:
-    """Mirror of pid_params_t."""
+    """Mirror of pid_params_t; the last four fields exist only in layouts that use them."""
 
     p_factor: int
     i_factor: int
     d_factor: int
     output_min: int
     output_max: int
-    max_i_term: int
+    integral_min: int
+    integral_max: int
+    p_setpoint_factor: int = 0  # round(b·p_factor), with setpoint_weight_p == "fraction"
+    d_setpoint_factor: int = 0  # round(c·d_factor), with setpoint_weight_d == "fraction"
+    filter_factor: int = 0  # round(65536·T/(T + Td/N)), with derivative_filter
+    tracking_factor: int = 0  # round(65536·T/Tt), with back_calculation
 
     def normalised(self) -> PidParams:
-        """What pid_init() keeps: negative factors as 0, limits made consistent."""
+        """What pid_init() keeps: factors in range, limits made consistent."""
+        integral_min = clamp(self.integral_min, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)
         return PidParams(
-            max(self.p_factor, 0),
-            max(self.i_factor, 0),
-            max(self.d_factor, 0),
+            clamp(self.p_factor, 0, FACTOR_MAX),
+            clamp(self.i_factor, 0, FACTOR_MAX),
+            clamp(self.d_factor, 0, FACTOR_MAX),
             self.output_min,
             max(self.output_max, self.output_min),
-            clamp(self.max_i_term, 0, MAX_I_TERM_LIMIT),
+            integral_min,
+            clamp(self.integral_max, integral_min, INTEGRAL_LIMIT),
+            clamp(self.p_setpoint_factor, 0, FACTOR_MAX),
+            clamp(self.d_setpoint_factor, 0, FACTOR_MAX),
+            clamp(self.filter_factor, 0, UNIT_FRACTION_MAX),
+            clamp(self.tracking_factor, 0, UNIT_FRACTION_MAX),
         )
 
 
+@dataclass
 class Pid:
     """pid_state_t with pid_init() as the constructor."""
 
-    def __init__(self, params: PidParams) -> None:
+    layout: Layout
+    params: PidParams
+    integral: int = 0
+    derivative: int = 0  # the filtered derivative term, with derivative_filter
+    last_setpoint: int | None = None  # None until the first step
+    last_measurement: int = 0
+    manual_output: int | None = None  # None in automatic mode
+    saturation: int = 0  # +1 / −1: the last automatic output was clamped at the upper / lower limit
+    _thresholds: tuple[int, int] = field(default=(0, 0), repr=False)
+
+    def __post_init__(self) -> None:
+        self._adopt(self.params)
+        self.integral = self._clamp_integral(0)
+
+    def _adopt(self, params: PidParams) -> None:
         self.params = params.normalised()
-        self.integral = 0
-        self.last_measurement: int | None = None
+        shift = self.layout.sum_shift
+        half = (1 << shift) >> 1
+        self._thresholds = ((self.params.output_min << shift) - half, (self.params.output_max << shift) + half)
+
+    def _clamp_integral(self, value: int) -> int:
+        return clamp(value, self.params.integral_min, self.params.integral_max)
+
+    def _sign(self) -> int:
+        return -1 if self.layout.reverse else 1
+
+    def _proportional(self, params: PidParams, setpoint: int, measurement: int) -> int:
+        weight = self.layout.setpoint_weight_p
+        setpoint_factor = {"one": params.p_factor, "zero": 0, "fraction": params.p_setpoint_factor}[weight]
+        raw = self._sign() * (setpoint_factor * setpoint - params.p_factor * measurement)
+        return raw >> self.layout.p_shift_down
 
     def step(self, setpoint: int, measurement: int) -> int:
         """pid_step(): inputs are int16, the result is within the output limits."""
-        params = self.params
-        error = setpoint - measurement
-        measurement_fall = 0 if self.last_measurement is None else self.last_measurement - measurement
-        self.last_measurement = measurement
-        self.integral = clamp(self.integral + params.i_factor * error, -params.max_i_term, params.max_i_term)
-        total = params.p_factor * error + self.integral + params.d_factor * measurement_fall
-        # >> on a Python int is a floor division by 128: round half up overall.
-        return clamp((total + SCALING_FACTOR // 2) >> SCALING_SHIFT, params.output_min, params.output_max)
+        layout, params = self.layout, self.params
+        if self.last_setpoint is None:
+            self.last_setpoint, self.last_measurement = setpoint, measurement
+        error = self._sign() * (setpoint - measurement)
+        weight = layout.setpoint_weight_d
+        setpoint_factor = {"one": params.d_factor, "zero": 0, "fraction": params.d_setpoint_factor}[weight]
+        derivative = self._sign() * (setpoint_factor * (setpoint - self.last_setpoint)
+                                     + params.d_factor * (self.last_measurement - measurement))
+        derivative >>= layout.d_shift_down
+        if layout.derivative_filter:
+            target = clamp(derivative, 1 - DECISIVE_MAGNITUDE, DECISIVE_MAGNITUDE - 1)
+            self.derivative += ((target - self.derivative) * params.filter_factor) >> 16
+            derivative = self.derivative
+        proportional_derivative = self._proportional(params, setpoint, measurement) + derivative
+        self.last_setpoint, self.last_measurement = setpoint, measurement
+
+        shift = layout.sum_shift
+        if self.manual_output is not None:
+            # Tracking: the integral that makes the automatic output equal the manual one.
+            wanted = (self.manual_output << shift) - proportional_derivative
+            self.integral = self._clamp_integral(wanted << layout.integral_shift_down)
+            self.saturation = 0
+            return self.manual_output
+
+        # Conditional integration: while the last output was held at a limit, an error that pushes
+        # further that way is not integrated (back-calculation handles windup its own way instead).
+        pushes_further = (self.saturation > 0 and error > 0) or (self.saturation < 0 and error < 0)
+        if layout.back_calculation or not pushes_further:
+            integral = self._clamp_integral(self.integral + params.i_factor * error)
+        else:
+            integral = self.integral
+        total = proportional_derivative + (integral >> layout.integral_shift_down)
+        low, high = self._thresholds
+        self.saturation = -1 if total < low else 1 if total >= high else 0
+        output = clamp((total + ((1 << shift) >> 1)) >> shift, params.output_min, params.output_max)
+        if layout.back_calculation:
+            # P + D limited to ±2^30 gives the same output (beyond it the output is the limit anyway)
+            # and keeps the excess within int32.
+            limited = clamp(proportional_derivative, -DECISIVE_MAGNITUDE, DECISIVE_MAGNITUDE) + (
+                integral >> layout.integral_shift_down)
+            excess = clamp(limited, params.output_min << shift, params.output_max << shift) - limited
+            excess = clamp(excess, -DECISIVE_MAGNITUDE, DECISIVE_MAGNITUDE)
+            correction = (excess * params.tracking_factor) >> 16
+            integral = self._clamp_integral(integral + (correction << layout.integral_shift_down))
+        self.integral = integral
+        return output
 
     def reset_integrator(self) -> None:
-        self.integral = 0
+        self.integral = self._clamp_integral(0)
+
+    def set_manual(self, output: int) -> None:
+        self.manual_output = clamp(output, self.params.output_min, self.params.output_max)
+
+    def set_automatic(self) -> None:
+        self.manual_output = None
+
+    def set_params(self, params: PidParams) -> None:
+        """pid_set_params(): new gains; the integral absorbs the change of the proportional term."""
+        old = self.params
+        self._adopt(params)
+        if self.last_setpoint is not None:
+            change = (self._proportional(old, self.last_setpoint, self.last_measurement)
+                      - self._proportional(self.params, self.last_setpoint, self.last_measurement))
+            self.integral += change << self.layout.integral_shift_down
+        self.integral = self._clamp_integral(self.integral)
+        if self.manual_output is not None:
+            self.manual_output = clamp(self.manual_output, self.params.output_min, self.params.output_max)
 
 
-def run(params: PidParams, samples: Iterable[tuple[int, int]]) -> list[int]:
+def new(layout: Layout, params: PidParams) -> Pid:
+    return Pid(layout, params)
+
+
+def run(layout: Layout, params: PidParams, samples: Iterable[tuple[int, int]]) -> list[int]:
     """Outputs of a freshly initialised controller over (setpoint, measurement) pairs."""
-    controller = Pid(params)
+    controller = Pid(layout, params)
     return [controller.step(setpoint, measurement) for setpoint, measurement in samples]
+
+
+__all__ = ["Layout", "Pid", "PidParams", "clamp", "new", "replace", "run"]

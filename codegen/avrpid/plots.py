@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
-from . import model, pil
 from . import simulation as sim
+from . import windup
 from .pil_report import ScenarioResult
 
 
@@ -69,36 +68,29 @@ def scenario_figure(result: ScenarioResult, path: Path) -> Path:
     return path
 
 
-def integral_limit_figure(result: ScenarioResult, path: Path) -> Path:
-    """The scenario on the host with the default integral limit and with AVR221's effectively unbounded one.
-
-    The core's protection against windup is the integral limit tied to the
-    output range; this shows the loop with and without it.
-    """
+def anti_windup_figure(path: Path) -> Path:
+    """avrpid.windup's demonstration: the three treatments after a saturating load, side by side."""
     pyplot = _pyplot()
-    loaded = result.scenario
-    setpoints = loaded.sampled(loaded.setpoint_at)
+    runs, removal = windup.demonstration()
     figure, (response, control) = pyplot.subplots(2, 1, figsize=(10, 6), sharex=True)
-    cases = (("integral limited to the output range (default)", result.references.fixed_point, "tab:blue"),
-             ("AVR221-sized integral limit", pil.host_loop(result.run, dataclasses.replace(
-                 loaded.derived.params, max_i_term=model.MAX_I_TERM_LIMIT)), "tab:orange"))
-    for label, trajectory, colour in cases:
-        response.plot(_times(trajectory), trajectory.outputs, color=colour, label=label)
-        control.step(_times(trajectory), trajectory.controls, where="post", color=colour)
-    times = [index * loaded.sample_period for index in range(loaded.samples)]
-    response.step(times, setpoints, where="post", color="black", linewidth=1, label="setpoint")
-    response.plot(result.run.times, result.run.plant_outputs, color="tab:red", linestyle="--", linewidth=1,
-                  label="PIL, default limit")
-    for moment, level in loaded.loads:
+    colours = {windup.AVR221: "tab:orange", windup.CONDITIONAL: "tab:blue", windup.BACK_CALCULATION: "tab:green"}
+    for name, trajectory in runs.items():
+        overshoot = windup.overshoot_after(trajectory, removal)
+        response.plot(_times(trajectory), trajectory.outputs, color=colours[name],
+                      label=f"{name}: overshoot {overshoot:.0f} counts")
+        control.step(_times(trajectory), trajectory.controls, where="post", color=colours[name])
+    reference = next(iter(runs.values()))
+    response.step(_times(reference), reference.setpoints, where="post", color="black", linewidth=1, label="setpoint")
+    for moment in windup.LOAD_WINDOW:
         response.axvline(moment, color="gray", linestyle=":", linewidth=1)
-        response.annotate(f"load {level:g}", (moment, 0), fontsize=7, rotation=90, va="bottom")
     response.set_ylabel("plant output y (counts)")
     response.legend(fontsize=8)
     response.grid(alpha=0.3)
     control.set_ylabel("u (counts)")
     control.set_xlabel("time (s)")
     control.grid(alpha=0.3)
-    figure.suptitle(f"{loaded.name}: windup protection on and off")
+    figure.suptitle(f"{windup.DEMONSTRATION_TITLE}: a load of {windup.DEMONSTRATION_LOAD:g} counts "
+                    f"from {windup.LOAD_WINDOW[0]:g} s to {windup.LOAD_WINDOW[1]:g} s saturates the output")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     pyplot.close(figure)

@@ -31,9 +31,8 @@ def build(results: list[ScenarioResult], cycle_rows: list[reports.CycleRow], siz
     REPORTS.mkdir(parents=True, exist_ok=True)
     figures = [(result, _encoded(plots.scenario_figure(result, REPORTS / f"{result.scenario.name}.png")))
                for result in results]
-    extra = [(f"{result.scenario.name}: integral limit on and off",
-              _encoded(plots.integral_limit_figure(result, REPORTS / f"{result.scenario.name}_integral_limit.png")))
-             for result in results if result.scenario.loads]
+    extra = [("Anti-windup after a long saturation: AVR221, conditional integration, back-calculation",
+              _encoded(plots.anti_windup_figure(REPORTS / "anti_windup.png")))]
     sections = avrbuild.section_sizes(demo_elf)
     example_text = DEFAULT_CONFIG.read_text()
     example_header = header.render(factors.derive(load_config(DEFAULT_CONFIG)), example_text)
@@ -46,6 +45,7 @@ def build(results: list[ScenarioResult], cycle_rows: list[reports.CycleRow], siz
         cycle_rows=cycle_rows,
         size_rows=size_rows,
         anchors=reports.AVR221,
+        budget_cell=reports.budget_cell,
         firmware_size=f"Demo firmware {demo_elf.name}: {sections.flash} bytes of flash "
                       f"(text {sections.text}, data {sections.data}), {sections.ram} bytes of static RAM.",
         example_config=example_text,

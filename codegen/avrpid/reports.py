@@ -1,4 +1,4 @@
-"""Size and cycle reports: avr-size, the disassembly, and exact simavr counts."""
+"""Size and cycle reports: avr-size, the disassembly, and exact simavr counts, against issue 3's budget."""
 
 from __future__ import annotations
 
@@ -6,9 +6,11 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from . import avrbuild, model, simavr, vectors
+from . import avrbuild, factors, model, simavr, vectors
+from . import config as config_module
+from . import header as header_module
 from .avrbuild import REPORT_TARGETS, Target
-from .paths import REPORTS
+from .paths import BUILD, DEFAULT_CONFIG, FIRMWARE, REPORTS
 
 
 @dataclass(frozen=True)
@@ -30,9 +32,55 @@ AVR221: dict[str, Anchor] = {
 
 
 @dataclass(frozen=True)
+class ReportConfig:
+    """A configuration the reports measure, and the builds they measure it on."""
+
+    name: str
+    path: Path
+    targets: tuple[Target, ...]
+
+
+#: The budget configuration of issue 3 (PID, output limits, clamping anti-windup: the shipped example) on
+#: every report target; the same loop with every feature on, and as a plain PI, on the 328P at -Os.
+REPORT_CONFIGS = (
+    ReportConfig("PID + limits + clamping", DEFAULT_CONFIG, REPORT_TARGETS),
+    ReportConfig("every feature", FIRMWARE / "config" / "all_features.toml", (Target("atmega328p", "-Os"),)),
+    ReportConfig("PI", FIRMWARE / "config" / "pi.toml", (Target("atmega328p", "-Os"),)),
+)
+
+
+@dataclass(frozen=True)
+class CycleBudget:
+    configuration: str
+    target: str  # Target.label
+    maximum: int
+    gated: bool  # False: reported beside the measurement, not enforced
+
+
+#: Issue 3's performance budget, worst case over the cycle workload.
+CYCLE_BUDGETS = (
+    CycleBudget("PID + limits + clamping", "atmega328p -Os asm kernel", 200, True),
+    CycleBudget("PID + limits + clamping", "atmega328p -O2 asm kernel", 200, True),
+    CycleBudget("PID + limits + clamping", "atmega328p -Os portable C", 350, False),
+    CycleBudget("PID + limits + clamping", "atmega328p -O2 portable C", 350, False),
+    CycleBudget("PID + limits + clamping", "attiny85 -Os C (no MUL)", 700, True),
+    CycleBudget("every feature", "atmega328p -Os asm kernel", 300, False),
+)
+#: pid_step plus the libgcc helpers it pulls in, ATmega328P -Os, for the budget configuration.
+SIZE_BUDGET = 420
+
+
+def cycle_budget(configuration: str, target: str) -> CycleBudget | None:
+    return next((budget for budget in CYCLE_BUDGETS
+                 if (budget.configuration, budget.target) == (configuration, target)), None)
+
+
+@dataclass(frozen=True)
 class CycleRow:
+    configuration: str
     target: str
     flags: str
+    path: str  # what ran: "asm kernel" or "C", as the layout and the core decide
     calls: int
     minimum: int
     maximum: int
@@ -42,48 +90,69 @@ class CycleRow:
 
 @dataclass(frozen=True)
 class SizeRow:
+    configuration: str
     target: str
     flags: str
     pid_step: int
     with_helpers: int
     helpers: dict[str, int]
+    manual_step: int  # pid_step_manual and what only it pulls in: the manual-mode path pid_step hands over to
     state_ram: int  # bytes of one pid_state_t (it holds its own copy of pid_params_t)
+    params_ram: int  # bytes of one pid_params_t
 
 
-def is_gated(target: str) -> bool:
-    """Whether a build must be no slower than AVR221 at the same flags.
+def config_header(config: ReportConfig) -> Path:
+    """The report configuration's pid_config.h, generated under build/reports."""
+    output = BUILD / "reports" / "config" / config.path.stem / "pid_config.h"
+    header_module.write_if_changed(output, header_module.render(
+        factors.derive(config_module.load(config.path)), config.path.read_text(encoding="utf-8")))
+    return output
 
-    All are, except the portable C at -O2 (reported only): on ATmega328P the
-    shipped pid_step is the assembly kernel, and cores without MUL run the C at -Os.
-    """
-    return not target.endswith("-O2 portable C")
+
+def _path(target: Target, layout: model.Layout) -> str:
+    if target.mcu in avrbuild.MUL_MCUS and not target.portable_c and layout.runs_assembly_kernel:
+        return "asm kernel"
+    return "C"
 
 
 def budget_failures(rows: list[CycleRow]) -> list[str]:
-    """Why the cycle report fails its gate: a build that is not bit-exact, or slower than AVR221."""
-    failures = [f"{row.target}: outputs differ from avrpid.model" for row in rows if not row.bit_exact]
-    failures += [f"{row.target}: max {row.maximum} > AVR221's {AVR221[row.flags].cycles_max}"
-                 for row in rows if is_gated(row.target) and row.maximum > AVR221[row.flags].cycles_max]
+    """Why the cycle report fails its gate: a build that is not bit-exact, or over a gated budget."""
+    failures = [f"{row.configuration}, {row.target}: outputs differ from avrpid.model"
+                for row in rows if not row.bit_exact]
+    for row in rows:
+        budget = cycle_budget(row.configuration, row.target)
+        if budget and budget.gated and row.maximum > budget.maximum:
+            failures.append(f"{row.configuration}, {row.target}: max {row.maximum} > budget {budget.maximum}")
     return failures
 
 
-def measure_cycles(target: Target) -> CycleRow:
-    runner = simavr.VectorRunner(target)
+def size_failures(rows: list[SizeRow]) -> list[str]:
+    return [f"{row.configuration}, {row.target}: pid_step + helpers {row.with_helpers} > budget {SIZE_BUDGET}"
+            for row in rows if (row.configuration, row.target) == (REPORT_CONFIGS[0].name, REPORT_TARGETS[0].label)
+            and row.with_helpers > SIZE_BUDGET]
+
+
+def measure_cycles(config: ReportConfig, target: Target) -> CycleRow:
+    runner = simavr.VectorRunner(target, config_header(config))
     bit_exact = True
     for gain_set, samples in vectors.cycle_workload():
-        bit_exact &= runner.run(gain_set.params, samples) == model.run(gain_set.params, samples)
+        bit_exact &= runner.run(gain_set.params, samples) == model.run(runner.layout, gain_set.params, samples)
     cycles = runner.take_cycles()
-    return CycleRow(target.label, target.flags, cycles.calls, cycles.minimum, cycles.maximum,
-                    round(cycles.mean, 1), bit_exact)
+    return CycleRow(config.name, target.label, target.flags, _path(target, runner.layout), cycles.calls,
+                    cycles.minimum, cycles.maximum, round(cycles.mean, 1), bit_exact)
 
 
-def measure_size(target: Target) -> SizeRow:
-    elf = avrbuild.vector_runner(target)
-    closure = avrbuild.function_closure(elf, "pid_step")
+def measure_size(config: ReportConfig, target: Target) -> SizeRow:
+    elf = avrbuild.vector_runner(target, config_header(config))
+    # The manual-mode hand-over is a jump to C, not part of the automatic step; it is counted on its own.
+    closure = avrbuild.function_closure(elf, "pid_step", exclude={"pid_step_manual"})
+    manual = avrbuild.function_closure(elf, "pid_step_manual")
     helpers = {name: size for name, size in sorted(closure.items()) if name != "pid_step"}
+    symbols = avrbuild.symbols(elf)
     # The vector runner's one controller is a static pid_state_t: its symbol size is the type's.
-    state_ram = avrbuild.symbols(elf)["controller"].size
-    return SizeRow(target.label, target.flags, closure["pid_step"], sum(closure.values()), helpers, state_ram)
+    return SizeRow(config.name, target.label, target.flags, closure["pid_step"], sum(closure.values()), helpers,
+                   sum(size for name, size in manual.items() if name not in closure),
+                   symbols["controller"].size, symbols["runner_params"].size)
 
 
 def _write_json(name: str, rows: list) -> Path:
@@ -99,25 +168,36 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join("  ".join(cell.rjust(width) for cell, width in zip(line, widths)) for line in lines)
 
 
+def budget_cell(row: CycleRow) -> str:
+    budget = cycle_budget(row.configuration, row.target)
+    if budget is None:
+        return "-"
+    met = "met" if row.maximum <= budget.maximum else "NOT met"
+    return f"<= {budget.maximum} {met}" + ("" if budget.gated else " (reported)")
+
+
 def cycle_report() -> tuple[list[CycleRow], str]:
-    rows = [measure_cycles(target) for target in REPORT_TARGETS]
+    rows = [measure_cycles(config, target) for config in REPORT_CONFIGS for target in config.targets]
     path = _write_json("cycles.json", rows)
     table = _table(
-        ["target", "calls", "min", "max", "mean", "bit-exact", "AVR221 min-max"],
-        [[row.target, str(row.calls), str(row.minimum), str(row.maximum), f"{row.mean:.1f}",
-          "yes" if row.bit_exact else "NO", f"{AVR221[row.flags].cycles_min}-{AVR221[row.flags].cycles_max}"]
+        ["configuration", "target", "runs", "calls", "min", "max", "mean", "bit-exact", "budget", "AVR221 min-max"],
+        [[row.configuration, row.target, row.path, str(row.calls), str(row.minimum), str(row.maximum),
+          f"{row.mean:.1f}", "yes" if row.bit_exact else "NO", budget_cell(row),
+          f"{AVR221[row.flags].cycles_min}-{AVR221[row.flags].cycles_max}"]
          for row in rows],
     )
     return rows, f"pid_step cycles per call (simavr, first instruction through ret)\n{table}\n-> {path}"
 
 
 def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
-    rows = [measure_size(target) for target in REPORT_TARGETS]
+    rows = [measure_size(config, target) for config in REPORT_CONFIGS for target in config.targets]
     path = _write_json("size.json", rows)
     sections = avrbuild.section_sizes(demo_elf)
     table = _table(
-        ["target", "pid_step", "+ helpers", "helpers", "RAM/controller", "AVR221 (+ helpers)"],
-        [[row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-", str(row.state_ram),
+        ["configuration", "target", "pid_step", "+ helpers", "helpers", "manual step", "RAM state+params",
+         "AVR221 (+ helpers)"],
+        [[row.configuration, row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-",
+          str(row.manual_step), f"{row.state_ram}+{row.params_ram}",
           f"{AVR221[row.flags].bytes_alone} ({AVR221[row.flags].bytes_with_helpers})"
           if AVR221[row.flags].bytes_alone else "-"]
          for row in rows],
@@ -125,5 +205,5 @@ def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
     return rows, (
         f"demo firmware {demo_elf.name}: flash {sections.flash} bytes "
         f"(text {sections.text}, data {sections.data}), RAM {sections.ram} bytes (data + bss)\n"
-        f"pid_step bytes\n{table}\n-> {path}"
+        f"pid_step bytes (budget {SIZE_BUDGET} with helpers)\n{table}\n-> {path}"
     )

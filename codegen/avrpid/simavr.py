@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-from . import avrbuild, cbuild, toolchain
+from . import avrbuild, cbuild, header, host, toolchain
 from .avrbuild import Target
 from .model import PidParams
 
@@ -34,8 +34,12 @@ typedef struct avr_irq_t avr_irq_t;
 """ + declarations
 
 
-_PARAMS_LAYOUT = struct.Struct("<hhhhhi")  # pid_params_t on AVR: no padding, little endian
-_RUNNER_INIT, _RUNNER_STEP, _RUNNER_RESET_INTEGRATOR = 1, 0, 2
+#: struct codes of pid_params_t's fields on AVR (no padding, little endian)
+_FIELD_CODES = {"p_factor": "h", "i_factor": "h", "d_factor": "h", "output_min": "h", "output_max": "h",
+                "integral_min": "i", "integral_max": "i", "p_setpoint_factor": "h", "d_setpoint_factor": "h",
+                "filter_factor": "H", "tracking_factor": "H"}
+_RUNNER_STEP, _RUNNER_INIT, _RUNNER_RESET_INTEGRATOR, _RUNNER_SET_PARAMS = 0, 1, 2, 3
+_RUNNER_SET_MANUAL, _RUNNER_SET_AUTOMATIC = 4, 5
 _CYCLE_BUDGET_PER_BATCH = 10_000_000
 
 
@@ -75,11 +79,16 @@ class CallCycles:
 class VectorRunner:
     """firmware/harness/vector_runner.c on one simulated core."""
 
-    def __init__(self, target: Target) -> None:
+    def __init__(self, target: Target, config_header: Path) -> None:
         module = driver()
         self._ffi, self._lib = module.ffi, module.lib
         self.target = target
-        elf = avrbuild.vector_runner(target)
+        self.config_header = config_header
+        self.layout = header.read_layout(config_header)
+        self._fields = host.params_fields(self.layout)
+        self._params_format = "<" + "".join(_FIELD_CODES[name] for name in self._fields)
+        elf = avrbuild.vector_runner(target, config_header)
+        self.elf = elf
         symbols = avrbuild.symbols(elf)
         self._symbols = {name: symbol.address for name, symbol in symbols.items()}
         self.batch = symbols["runner_outputs"].size // 2
@@ -114,14 +123,32 @@ class VectorRunner:
             _CYCLE_BUDGET_PER_BATCH, self._cycles), "running a batch")
         return list(struct.unpack(f"<{count}h", self._read(self._symbols["runner_outputs"], 2 * count)))
 
+    def _write_params(self, params: PidParams) -> None:
+        self._write(self._symbols["runner_params"], struct.pack(
+            self._params_format, *(getattr(params, name) for name in self._fields)))
+
     def init(self, params: PidParams) -> None:
-        self._write(self._symbols["runner_params"], _PARAMS_LAYOUT.pack(
-            params.p_factor, params.i_factor, params.d_factor,
-            params.output_min, params.output_max, params.max_i_term))
+        self._write_params(params)
         self._batch(_RUNNER_INIT, [])
 
     def reset_integrator(self) -> None:
         self._batch(_RUNNER_RESET_INTEGRATOR, [])
+
+    def set_params(self, params: PidParams) -> None:
+        self._write_params(params)
+        self._batch(_RUNNER_SET_PARAMS, [])
+
+    def set_manual(self, output: int) -> None:
+        self._write(self._symbols["runner_manual_output"], struct.pack("<h", output))
+        self._batch(_RUNNER_SET_MANUAL, [])
+
+    def set_automatic(self) -> None:
+        self._batch(_RUNNER_SET_AUTOMATIC, [])
+
+    @property
+    def integral(self) -> int:
+        """pid_state_t.integral after the last batch."""
+        return struct.unpack("<i", self._read(self._symbols["runner_integral"], 4))[0]
 
     def steps(self, samples: Iterable[tuple[int, int]]) -> list[int]:
         """pid_step over (setpoint, measurement) pairs, continuing the current state."""

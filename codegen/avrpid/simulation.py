@@ -160,7 +160,7 @@ def integrator(gain: float, sample_period: float) -> LinearPlant:
 
 @dataclass
 class FloatPid:
-    """The ideal controller AVR221 approximates, with the same structure as pid.c, in floating point."""
+    """The ideal controller avrpid approximates, with the same structure as avrpid.model, in floating point."""
 
     kp: float
     ki: float
@@ -168,18 +168,42 @@ class FloatPid:
     sample_period: float
     output_min: float
     output_max: float
-    max_i_term: float  # output units
+    integral_min: float  # output units
+    integral_max: float
+    setpoint_weight_p: float = 1.0  # b
+    setpoint_weight_d: float = 0.0  # c
+    filter_time: float = 0.0  # Td/N in seconds; 0 = no filter
+    tracking_time: float | None = None  # Tt of back-calculation; None = clamping only
+    reverse: bool = False
     integral: float = 0.0
-    last_measurement: float | None = None
+    derivative: float = 0.0
+    last: tuple[float, float] | None = None
+    saturation: int = 0  # +1 / −1: the last output was clamped high / low
 
     def step(self, setpoint: float, measurement: float) -> float:
-        error = setpoint - measurement
-        fall = 0.0 if self.last_measurement is None else self.last_measurement - measurement
-        self.last_measurement = measurement
-        self.integral = max(-self.max_i_term, min(self.max_i_term,
-                                                   self.integral + self.ki * self.sample_period * error))
-        output = self.kp * error + self.integral + self.kd * fall / self.sample_period
-        return max(self.output_min, min(self.output_max, output))
+        sign = -1.0 if self.reverse else 1.0
+        period = self.sample_period
+        last_setpoint, last_measurement = self.last if self.last is not None else (setpoint, measurement)
+        self.last = (setpoint, measurement)
+        error = sign * (setpoint - measurement)
+        proportional = sign * self.kp * (self.setpoint_weight_p * setpoint - measurement)
+        derivative = sign * self.kd / period * (self.setpoint_weight_d * (setpoint - last_setpoint)
+                                                + last_measurement - measurement)
+        if self.filter_time:
+            self.derivative += period / (period + self.filter_time) * (derivative - self.derivative)
+            derivative = self.derivative
+        # Conditional integration as in avrpid.model, unless back-calculation takes care of windup.
+        pushes_further = (self.saturation > 0 and error > 0) or (self.saturation < 0 and error < 0)
+        if self.tracking_time is not None or not pushes_further:
+            self.integral = max(self.integral_min, min(self.integral_max,
+                                                       self.integral + self.ki * period * error))
+        total = proportional + derivative + self.integral
+        output = max(self.output_min, min(self.output_max, total))
+        self.saturation = 1 if total > self.output_max else -1 if total < self.output_min else 0
+        if self.tracking_time is not None:
+            self.integral = max(self.integral_min, min(self.integral_max, self.integral
+                                                       + min(1.0, period / self.tracking_time) * (output - total)))
+        return output
 
 
 Controller = Callable[[int, int], float]

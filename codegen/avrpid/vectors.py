@@ -6,10 +6,9 @@ import random
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from .model import MAX_I_TERM_LIMIT, SCALING_FACTOR, PidParams
+from .model import INTEGRAL_LIMIT, UNIT_FRACTION_MAX, PidParams
 
 INT16_MIN, INT16_MAX = -32768, 32767
-FULL_RANGE_I_TERM = SCALING_FACTOR * INT16_MAX
 
 Sample = tuple[int, int]  # (setpoint, measurement)
 
@@ -21,12 +20,17 @@ class GainSet:
 
 
 #: ANCHORS.md's three gain sets (moderate, aggressive, P-only) with AVR221-like full-range limits,
-#: plus the largest factors and integral limit the controller accepts.
+#: plus the largest factors and integral limits the controller accepts, and a 10-bit PWM output.
+#: The optional factors (weights, filter, tracking) only matter in layouts that have them.
 GAIN_SETS = (
-    GainSet("moderate", PidParams(128, 16, 64, -INT16_MAX, INT16_MAX, FULL_RANGE_I_TERM)),
-    GainSet("aggressive", PidParams(2000, 20000, 3000, -INT16_MAX, INT16_MAX, FULL_RANGE_I_TERM)),
-    GainSet("p-only", PidParams(128, 0, 0, -INT16_MAX, INT16_MAX, FULL_RANGE_I_TERM)),
-    GainSet("maximum", PidParams(32767, 32767, 32767, INT16_MIN, INT16_MAX, MAX_I_TERM_LIMIT)),
+    GainSet("moderate", PidParams(128, 16, 64, -INT16_MAX, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
+                                  64, 32, 40000, 20000)),
+    GainSet("aggressive", PidParams(2000, 20000, 3000, -INT16_MAX, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
+                                    1000, 3000, 65535, 65535)),
+    GainSet("p-only", PidParams(128, 0, 0, -INT16_MAX, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)),
+    GainSet("maximum", PidParams(32767, 32767, 32767, INT16_MIN, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
+                                 32767, 32767, UNIT_FRACTION_MAX, UNIT_FRACTION_MAX)),
+    GainSet("pwm", PidParams(256, 13107, 512, 0, 1023, 0, 1023 << 15, 128, 256, 52429, 21845)),
 )
 
 _EXTREMES = (INT16_MIN, INT16_MIN + 1, -1, 0, 1, INT16_MAX - 1, INT16_MAX)
@@ -68,11 +72,18 @@ def random_params(generator: random.Random) -> PidParams:
     def factor() -> int:
         return generator.choice((0, 1, 127, 128, 32767, generator.randint(0, 32767), generator.randint(0, 2048)))
 
+    def fraction() -> int:
+        return generator.choice((0, 1, UNIT_FRACTION_MAX, generator.randint(0, UNIT_FRACTION_MAX)))
+
+    def integral_limit() -> int:
+        return generator.choice((0, INTEGRAL_LIMIT, -INTEGRAL_LIMIT, 1 << 15,
+                                 generator.randint(-INTEGRAL_LIMIT, INTEGRAL_LIMIT)))
+
     low = generator.choice((INT16_MIN, -INT16_MAX, 0, generator.randint(INT16_MIN, INT16_MAX - 1)))
     high = generator.choice((INT16_MAX, generator.randint(low + 1, INT16_MAX)))
-    max_i_term = generator.choice((0, 1, FULL_RANGE_I_TERM, MAX_I_TERM_LIMIT,
-                                   generator.randint(0, MAX_I_TERM_LIMIT)))
-    return PidParams(factor(), factor(), factor(), low, high, max_i_term)
+    integral_low, integral_high = sorted((integral_limit(), integral_limit()))
+    return PidParams(factor(), factor(), factor(), low, high, integral_low, integral_high,
+                     factor(), factor(), fraction(), fraction())
 
 
 def cycle_workload() -> Iterator[tuple[GainSet, list[Sample]]]:

@@ -11,7 +11,6 @@
 #include <stdint.h>
 
 #include "pid.h"
-#include "pid_config.h"
 
 #if !defined(__AVR_ATmega328P__)
 #error "The demo app drives ATmega328P peripherals: set [target] mcu = \"atmega328p\" and run avrpid gen"

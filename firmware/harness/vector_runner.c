@@ -14,12 +14,21 @@
 
 #define RUNNER_BATCH 32
 
-enum runner_command { RUNNER_STEP = 0, RUNNER_INIT = 1, RUNNER_RESET_INTEGRATOR = 2 };
+enum runner_command {
+    RUNNER_STEP = 0,
+    RUNNER_INIT = 1,
+    RUNNER_RESET_INTEGRATOR = 2,
+    RUNNER_SET_PARAMS = 3,
+    RUNNER_SET_MANUAL = 4,
+    RUNNER_SET_AUTOMATIC = 5
+};
 
 volatile uint8_t runner_busy;
 volatile uint8_t runner_command;
 volatile uint8_t runner_count;
 pid_params_t runner_params;
+int16_t runner_manual_output;
+int32_t runner_integral;
 int16_t runner_setpoints[RUNNER_BATCH];
 int16_t runner_measurements[RUNNER_BATCH];
 int16_t runner_outputs[RUNNER_BATCH];
@@ -37,10 +46,17 @@ int main(void)
             pid_init(&controller, &runner_params);
         } else if (runner_command == RUNNER_RESET_INTEGRATOR) {
             pid_reset_integrator(&controller);
+        } else if (runner_command == RUNNER_SET_PARAMS) {
+            pid_set_params(&controller, &runner_params);
+        } else if (runner_command == RUNNER_SET_MANUAL) {
+            pid_set_manual(&controller, runner_manual_output);
+        } else if (runner_command == RUNNER_SET_AUTOMATIC) {
+            pid_set_automatic(&controller);
         }
         for (i = 0; i < runner_count && i < RUNNER_BATCH; i++) {
             runner_outputs[i] = pid_step(&controller, runner_setpoints[i], runner_measurements[i]);
         }
+        runner_integral = controller.integral;
         runner_busy = 0;
     }
 }

@@ -1,14 +1,19 @@
 /**
  * @file pid.h
- * @brief avrpid: fixed-point discrete PID controller (AVR221 algorithm, defects fixed).
+ * @brief avrpid: fixed-point discrete PID controller (AVR221's algorithm, its
+ *        "further development" list delivered).
  *
- * The controller computes, once per sample period T,
+ * Once per sample period T the controller computes
  *
- *     u(n) = Kp·e(n) + Ki·Σe(k) + Kd·(y(n−1) − y(n))
+ *     u(n) = Kp·(b·r − y) + Σ Ki·T·e(k) + Kd/T·Δ(c·r − y)      (e = r − y)
  *
- * with every gain held as a factor scaled by ::PID_SCALING_FACTOR (128), as in
- * Atmel's application note AVR221. The factors are normally produced by
- * `avrpid gen`, which writes `pid_config.h` with a ::pid_params_t initialiser.
+ * with output limits and anti-windup, optional setpoint weights b and c, an
+ * optional first-order derivative filter, manual mode with bumpless
+ * transfer, and reverse action. All of it is fixed point: factors are
+ * integers produced by `avrpid gen`, which writes `pid_config.h`. That
+ * header also selects the features at compile time, so an unused feature
+ * costs neither cycles nor bytes; this file includes it, so put the
+ * directory holding the generated header on the include path.
  *
  * The file is portable C99 (fixed-width types only, no floating point, no
  * target headers) and is compiled unchanged for the host tests and for AVR.
@@ -18,67 +23,132 @@
 #ifndef AVRPID_PID_H
 #define AVRPID_PID_H
 
+/** Version of the API and parameter layout; `pid_config.h` checks it. */
+#define PID_API_VERSION 2
+
+/** AVR221's scaling: factors are gains × 2^7 unless the generator chose otherwise. */
+#define PID_SCALING_SHIFT 7
+/** 2^PID_SCALING_SHIFT, AVR221's SCALING_FACTOR. */
+#define PID_SCALING_FACTOR 128
+
+/** Largest accepted P, I and D factor (INT16_MAX). pid_init() treats a negative factor as 0. */
+#define PID_FACTOR_MAX 32767
+/** Largest filter or tracking factor: 65535/65536, just below 1. */
+#define PID_UNIT_FRACTION_MAX 65535
+/**
+ * Bound on |integral limits| (2^29). pid_init() clamps ::pid_params_t::integral_min
+ * and integral_max to it. The bound is what lets pid_step() work in int32.
+ */
+#define PID_INTEGRAL_LIMIT 0x20000000L
+
+/** Values of PID_SETPOINT_WEIGHT_P (b) and PID_SETPOINT_WEIGHT_D (c) in pid_config.h. */
+#define PID_WEIGHT_ZERO 0
+#define PID_WEIGHT_ONE 1
+#define PID_WEIGHT_FRACTION 2
+
+/** Values of PID_ANTI_WINDUP in pid_config.h. */
+#define PID_ANTI_WINDUP_CLAMP 0
+#define PID_ANTI_WINDUP_BACK_CALCULATION 1
+
+#include "pid_config.h"
+
+#if !defined(PID_SUM_SHIFT) || !defined(PID_ANTI_WINDUP)
+#error "pid_config.h does not define the avrpid layout macros. Regenerate it with: avrpid gen CONFIG -o pid_config.h"
+#endif
+
+/**
+ * 1 when the layout is one that pid_step_avr.S implements: setpoint weight b
+ * of 0 or 1, c = 0, no derivative filter and clamping anti-windup. AVR cores
+ * with MUL then run the assembly kernel (unless PID_PORTABLE_C is defined);
+ * every other build runs the C in pid.c.
+ */
+#if PID_SETPOINT_WEIGHT_P != PID_WEIGHT_FRACTION && PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ZERO && \
+    !PID_DERIVATIVE_FILTER && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP
+#define PID_KERNEL_LAYOUT 1
+#else
+#define PID_KERNEL_LAYOUT 0
+#endif
+
+#if defined(__AVR_HAVE_MUL__) && !defined(PID_PORTABLE_C) && PID_KERNEL_LAYOUT
+#define PID_ASSEMBLY_STEP 1
+#else
+#define PID_ASSEMBLY_STEP 0
+#endif
+
+/** Bits of pid_state_t::flags. */
+#define PID_FLAG_HAS_LAST 0x01
+#define PID_FLAG_MANUAL 0x02
+/** The last automatic output was clamped at output_max / output_min (conditional integration). */
+#define PID_FLAG_ABOVE_MAX 0x04
+#define PID_FLAG_BELOW_MIN 0x08
+
+#ifndef __ASSEMBLER__
+
 #include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/** Version of the API and parameter layout; `pid_config.h` checks it. */
-#define PID_API_VERSION 1
-
-/** Every factor is the physical gain times 2^PID_SCALING_SHIFT. */
-#define PID_SCALING_SHIFT 7
-/** 2^PID_SCALING_SHIFT, AVR221's SCALING_FACTOR. */
-#define PID_SCALING_FACTOR 128
-
-/** Largest accepted factor. pid_init() treats a negative factor as 0. */
-#define PID_FACTOR_MAX INT16_MAX
-
 /**
- * Largest accepted integral limit, in 1/128 output units (2^28, that is
- * 2^21 output units, far beyond any int16 output). Any larger
- * ::pid_params_t::max_i_term is lowered to this by pid_init(). The bound is
- * what lets pid_step() work in int32 without saturating arithmetic.
+ * Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`.
+ *
+ * Units: the sum of the terms is in 2^-PID_SUM_SHIFT output counts. The P
+ * and D products are shifted down by PID_P_SHIFT_DOWN and PID_D_SHIFT_DOWN
+ * bits (0, 8 or 16) into it; the integral is held in 2^-(PID_SUM_SHIFT +
+ * PID_INTEGRAL_SHIFT_DOWN) output counts, so it is in output units whatever
+ * the gains, and a gain change does not rescale it.
  */
-#define PID_MAX_I_TERM_LIMIT 0x10000000L
-
-/** Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`. */
 typedef struct {
-    int16_t p_factor;    /**< round(128·Kp), 0..PID_FACTOR_MAX. */
-    int16_t i_factor;    /**< round(128·Kp·T/Ti), 0..PID_FACTOR_MAX; 0 disables integration. */
-    int16_t d_factor;    /**< round(128·Kp·Td/T), 0..PID_FACTOR_MAX; 0 disables derivative. */
-    int16_t output_min;  /**< Lowest output value. */
-    int16_t output_max;  /**< Highest output value, >= output_min. */
-    int32_t max_i_term;  /**< Limit of |integral|, 1/128 output units, 0..PID_MAX_I_TERM_LIMIT. */
+    int16_t p_factor;      /**< Kp scaled, 0..PID_FACTOR_MAX. */
+    int16_t i_factor;      /**< Kp·T/Ti scaled to the integral's units, 0..PID_FACTOR_MAX; 0 disables it. */
+    int16_t d_factor;      /**< Kp·Td/T scaled, 0..PID_FACTOR_MAX; 0 disables derivative action. */
+    int16_t output_min;    /**< Lowest output value. */
+    int16_t output_max;    /**< Highest output value, >= output_min. */
+    int32_t integral_min;  /**< Lowest integral, in its units; normally output_min in them. */
+    int32_t integral_max;  /**< Highest integral, in its units; normally output_max in them. */
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+    int16_t p_setpoint_factor;  /**< b·p_factor, rounded: the setpoint's share of the P term. */
+#endif
+#if PID_SETPOINT_WEIGHT_D == PID_WEIGHT_FRACTION
+    int16_t d_setpoint_factor;  /**< c·d_factor, rounded: the setpoint's share of the D term. */
+#endif
+#if PID_DERIVATIVE_FILTER
+    uint16_t filter_factor;  /**< 65536·T/(T + Td/N), rounded: the filter's step towards the raw D term. */
+#endif
+#if PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
+    uint16_t tracking_factor;  /**< 65536·T/Tt, rounded: how much of the saturation excess is fed back. */
+#endif
 } pid_params_t;
 
 /**
  * Controller state. Treat as opaque: it holds a normalised copy of the
- * parameters and limits derived from them once, in pid_init(), so that
+ * parameters and the output thresholds derived from them once, so that
  * pid_step() does not recompute them every sample.
  */
 typedef struct {
-    pid_params_t params;           /**< Parameters as normalised by pid_init(). */
-    int32_t integral;              /**< Σ i_factor·e(k), clamped to ±max_i_term. */
-    int32_t integral_min;          /**< −max_i_term. */
-    int32_t total_below_min;       /**< Sums below this round under output_min: 128·output_min − 64. */
-    int32_t total_above_max;       /**< Sums at or above this round over output_max: 128·output_max + 64. */
-    int16_t last_measurement;      /**< y(n−1), valid when has_last_measurement is 1. */
-    uint8_t has_last_measurement;  /**< 0 until the first pid_step() after pid_init(). */
+    pid_params_t params;       /**< Parameters as normalised by pid_init(). */
+    int32_t integral;          /**< Σ i_factor·e(k), within the integral limits. */
+    int32_t total_below_min;   /**< Sums below this round under output_min. */
+    int32_t total_above_max;   /**< Sums at or above this round over output_max. */
+    int16_t last_setpoint;     /**< r(n−1), valid with PID_FLAG_HAS_LAST. */
+    int16_t last_measurement;  /**< y(n−1), valid with PID_FLAG_HAS_LAST. */
+    int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
+    uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped. */
+#if PID_DERIVATIVE_FILTER
+    int32_t derivative;        /**< The filtered D term, in the sum's units. */
+#endif
 } pid_state_t;
 
 /**
- * @brief Initialise a controller: copy and normalise @p params, clear the
- *        integral and forget the previous measurement.
+ * @brief Initialise a controller: copy and normalise @p params, set the
+ *        integral to 0 (or the nearest limit), forget the previous inputs and
+ *        select automatic mode.
  *
- * Normalisation makes every representable ::pid_params_t safe: negative
- * factors become 0, max_i_term is clamped to 0..PID_MAX_I_TERM_LIMIT, and an
- * output_max below output_min is raised to output_min. The generator never
- * emits such values; this only guards hand-written parameters.
- *
- * Calling it again is how gains are changed in this version; it restarts the
- * integral from 0 and suppresses the derivative on the next step.
+ * Normalisation makes every representable ::pid_params_t safe: factors are
+ * clamped to their ranges, the integral limits to ±PID_INTEGRAL_LIMIT with
+ * integral_max >= integral_min, and an output_max below output_min is raised
+ * to output_min. The generator never emits such values.
  *
  * @param state  Controller state to initialise; must not be NULL.
  * @param params Parameters to copy; the caller may discard them afterwards.
@@ -88,35 +158,81 @@ void pid_init(pid_state_t *state, const pid_params_t *params);
 /**
  * @brief Run one sample of the controller.
  *
- * With e = setpoint − measurement and Δy = y(n−1) − measurement (0 on the
- * first step after pid_init()), the integral and output are, exactly,
+ * With s = −1 when PID_REVERSE_ACTING, else 1, e = s·(r − y), and the
+ * previous inputs r', y' (equal to r, y on the first step, so nothing kicks):
  *
- *     integral = clamp(integral + i_factor·e, −max_i_term, +max_i_term)
- *     output   = clamp(floor((p_factor·e + integral + d_factor·Δy + 64) / 128),
- *                      output_min, output_max)
+ *     P = floor(s·(Pb·r − P·y) / 2^PID_P_SHIFT_DOWN)            Pb = P·b
+ *     D = floor(s·(Dc·(r − r') + D·(y' − y)) / 2^PID_D_SHIFT_DOWN)   Dc = D·c
+ *     filtered: D = d += floor((clamp(D, ±2^30) − d)·filter_factor / 2^16)
+ *     integral = clamp(integral + i_factor·e, integral_min, integral_max)
+ *                unless the last output was clamped at a limit and e pushes further
+ *                that way (conditional integration; not with back-calculation)
+ *     total  = P + D + floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN)
+ *     output = clamp(floor((total + half) / 2^PID_SUM_SHIFT), output_min, output_max)
  *
- * The integral is updated before the output is formed, as in AVR221.
+ * half is 2^(PID_SUM_SHIFT−1) (0 when the shift is 0): round half up. With
+ * back-calculation the integral then also moves by floor(x·tracking_factor
+ * / 2^16)·2^PID_INTEGRAL_SHIFT_DOWN, x = clamp(total, output limits in sum
+ * units) − total, limited to ±2^30. In manual mode the output is the manual
+ * value and the integral is set to what makes the automatic output equal it.
  *
- * **Scaling and overflow.** Inputs are int16 counts; factors are Q8.7 gains
- * (value/128). e and Δy span ±65535, one bit more than int16, so each is
- * split as 2·half + odd and multiplied 16×16→32 (|factor·half| < 2^30).
- * When |P·e + D·Δy| reaches about 2^30, no integral (|integral| <= 2^28) can
- * bring the sum back into the output range, so the step returns the limit by
- * sign; likewise the integral saturates by sign when |i_factor·e| is that
- * large. Every other sum stays below 2^31. The output therefore equals the
- * exact-integer formula above for every int16 input and every parameter set,
- * and no intermediate overflows, with 16-bit or 32-bit `int`. The division
- * by 128 is a rounding shift (round half up), never a truncating `/`.
+ * **Scaling and overflow.** Inputs are int16 counts, so differences span
+ * ±65535 and each product of a factor (0..32767) with one is below 2^31.
+ * |integral| <= 2^29. When |P + D| reaches 2^30, no integral can bring the
+ * total back into the output range, so the step returns the limit by sign;
+ * when |i_factor·e| reaches 2^30, the integral goes to the limit by sign.
+ * Every other sum stays below 2^31, so the output is the exact-integer
+ * formula above for every input and parameter set, with 16-bit or 32-bit
+ * `int`. Layouts with weights, the filter or back-calculation work in int64.
  *
  * @param state       Initialised controller state.
- * @param setpoint    Desired value, in measurement counts.
+ * @param setpoint    Desired value r, in measurement counts.
  * @param measurement Process value y(n), in measurement counts.
  * @return Controller output, in output_min..output_max.
  */
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
 
 /**
- * @brief Clear the integral (AVR221's pid_Reset_Integrator()).
+ * @brief Change the parameters without a jump in the output.
+ *
+ * The integral keeps its value, which is in output units, and absorbs the
+ * change of the proportional term at the previous inputs, so the output for
+ * unchanged inputs stays what it was (within the new limits). The
+ * derivative history and the mode are kept. The scaling (PID_*_SHIFT*) is
+ * compile-time: @p params must come from the same pid_config.h layout.
+ *
+ * **Scaling and overflow.** The correction is formed in int64 and the
+ * integral clamped to the new limits, so any parameters are safe.
+ *
+ * @param state  Initialised controller state.
+ * @param params New parameters, normalised as by pid_init().
+ */
+void pid_set_params(pid_state_t *state, const pid_params_t *params);
+
+/**
+ * @brief Switch to manual mode: pid_step() returns @p output (clamped to the
+ *        output limits) and the integral tracks it, so that switching back
+ *        with pid_set_automatic() causes no jump.
+ *
+ * Keep calling pid_step() every sample while manual, with the measurement,
+ * so the controller tracks the process.
+ *
+ * @param state  Initialised controller state.
+ * @param output Manual output value.
+ */
+void pid_set_manual(pid_state_t *state, int16_t output);
+
+/**
+ * @brief Return to automatic mode; the next pid_step() continues from the
+ *        tracked integral.
+ *
+ * @param state Initialised controller state.
+ */
+void pid_set_automatic(pid_state_t *state);
+
+/**
+ * @brief Clear the integral (AVR221's pid_Reset_Integrator()); 0, or the
+ *        nearest integral limit when 0 lies outside them.
  *
  * Gains and the derivative history are kept, so the next output contains no
  * derivative kick.
@@ -125,8 +241,13 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
  */
 void pid_reset_integrator(pid_state_t *state);
 
+/** Manual-mode step; pid_step() hands over to it. Not for direct use. */
+int16_t pid_step_manual(pid_state_t *state, int16_t setpoint, int16_t measurement);
+
 #ifdef __cplusplus
 }
 #endif
+
+#endif /* !__ASSEMBLER__ */
 
 #endif /* AVRPID_PID_H */

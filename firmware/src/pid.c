@@ -1,24 +1,32 @@
 /**
  * @file pid.c
  * @brief Portable C implementation of pid.h. Specification: avrpid.model.
+ *
+ * pid_step() has two C forms, chosen by the layout in pid_config.h: an int32
+ * one for the layouts the assembly kernel also covers (these must be fast on
+ * cores without MUL), and an int64 one for weights, the filter and
+ * back-calculation, where exactness is simplest to show in 64 bits.
  */
 #include <stddef.h>
 
 #include "pid.h"
-
-/* AVR cores with MUL run pid_step from pid_step_avr.S unless PID_PORTABLE_C is defined. */
-#if defined(__AVR_HAVE_MUL__) && !defined(PID_PORTABLE_C)
-#define PID_ASSEMBLY_STEP 1
-#else
-#define PID_ASSEMBLY_STEP 0
-#endif
 
 /*
  * One implementation-defined behaviour is relied on, and it holds on every gcc
  * and clang target: >> of a negative value is an arithmetic shift. Compile
  * failure here is better than a silently different result.
  */
-typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 ? 1 : -1];
+typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64_t)-256 >> 7) == -2 ? 1 : -1];
+
+#if PID_REVERSE_ACTING
+#define PID_DIRECTION(value) (-(value))
+#else
+#define PID_DIRECTION(value) (value)
+#endif
+
+#define PID_HALF_STEP (((int32_t)1 << PID_SUM_SHIFT) >> 1)
+/* 2^30: a P + D or an increment this large outweighs any integral (|integral| <= 2^29). */
+#define PID_DECISIVE (PID_INTEGRAL_LIMIT * 2)
 
 #if PID_ASSEMBLY_STEP
 /* pid_step_avr.S addresses the state by these offsets (its #defines at the top). */
@@ -29,49 +37,15 @@ PID_REQUIRE_OFFSET(pid_params_t, i_factor, 2);
 PID_REQUIRE_OFFSET(pid_params_t, d_factor, 4);
 PID_REQUIRE_OFFSET(pid_params_t, output_min, 6);
 PID_REQUIRE_OFFSET(pid_params_t, output_max, 8);
-PID_REQUIRE_OFFSET(pid_params_t, max_i_term, 10);
-PID_REQUIRE_OFFSET(pid_state_t, params, 0);
-PID_REQUIRE_OFFSET(pid_state_t, integral, 14);
-PID_REQUIRE_OFFSET(pid_state_t, integral_min, 18);
+PID_REQUIRE_OFFSET(pid_params_t, integral_min, 10);
+PID_REQUIRE_OFFSET(pid_params_t, integral_max, 14);
+PID_REQUIRE_OFFSET(pid_state_t, integral, 18);
 PID_REQUIRE_OFFSET(pid_state_t, total_below_min, 22);
 PID_REQUIRE_OFFSET(pid_state_t, total_above_max, 26);
-PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 30);
-PID_REQUIRE_OFFSET(pid_state_t, has_last_measurement, 32);
-#else
-
-/*
- * Stops gcc from carrying values loaded before this point past it. Without it,
- * avr-gcc keeps the 32-bit integral limits live through the P and D
- * multiplies and spills them to the stack. It changes no result.
- */
-#if defined(__GNUC__)
-#define PID_COMPILER_BARRIER() __asm__ __volatile__("" ::: "memory")
-#else
-#define PID_COMPILER_BARRIER() ((void)0)
-#endif
-
-/* Top byte of a two's complement int32: its sign and the seven bits below. */
-static uint8_t top_byte(uint32_t value)
-{
-    return (uint8_t)(value >> 24);
-}
-
-/* value within [−2^29, 2^29): its top byte, read as signed, is −32..31, so adding 32 leaves 0..63. */
-static uint8_t within_2_29(int32_t value)
-{
-    return (uint8_t)((uint8_t)(top_byte((uint32_t)value) + 0x20u) < 0x40u);
-}
-
-/*
- * factor·value for factor 0..32767 and |value| <= 65535: below 2^31, so exact.
- * The zero-extended factor lets avr-gcc use its 16×32 helper (__muluhisi3)
- * rather than a full 32×32 multiply.
- */
-static int32_t multiply_factor(int16_t factor, int32_t value)
-{
-    return (int32_t)(uint16_t)factor * value;
-}
-
+PID_REQUIRE_OFFSET(pid_state_t, last_setpoint, 30);
+PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 32);
+PID_REQUIRE_OFFSET(pid_state_t, manual_output, 34);
+PID_REQUIRE_OFFSET(pid_state_t, flags, 36);
 #endif
 
 static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
@@ -85,49 +59,326 @@ static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
     return value;
 }
 
-static int16_t non_negative(int16_t factor)
+static int64_t clamp_int64(int64_t value, int64_t low, int64_t high)
+{
+    if (value < low) {
+        return low;
+    }
+    if (value > high) {
+        return high;
+    }
+    return value;
+}
+
+static int16_t factor_in_range(int16_t factor)
 {
     return (factor < 0) ? (int16_t)0 : factor;
 }
 
-void pid_init(pid_state_t *state, const pid_params_t *params)
+/* value·2^shift for any sign (<< of a negative value would be undefined), without a 64-bit multiply. */
+static int64_t scale_up(int64_t value, int shift)
 {
-    pid_params_t *own = &state->params;
+    return (int64_t)((uint64_t)value << shift);
+}
 
-    own->p_factor = non_negative(params->p_factor);
-    own->i_factor = non_negative(params->i_factor);
-    own->d_factor = non_negative(params->d_factor);
-    own->output_min = params->output_min;
-    own->output_max = (params->output_max < params->output_min) ? params->output_min
-                                                                 : params->output_max;
-    own->max_i_term = clamp_int32(params->max_i_term, 0, PID_MAX_I_TERM_LIMIT);
+static int32_t clamp_integral(const pid_state_t *state, int64_t value)
+{
+    return (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
+}
 
-    state->integral_min = -own->max_i_term;
-    state->total_below_min = (int32_t)own->output_min * PID_SCALING_FACTOR - PID_SCALING_FACTOR / 2;
-    state->total_above_max = (int32_t)own->output_max * PID_SCALING_FACTOR + PID_SCALING_FACTOR / 2;
-    state->integral = 0;
-    state->last_measurement = 0;
-    state->has_last_measurement = 0;
+/*
+ * factor·value for factor 0..32767 and |value| <= 65535: below 2^31, so exact.
+ * The zero-extended factor lets avr-gcc use its 16×32 helper (__muluhisi3)
+ * rather than a full 32×32 (or, worse, 64×64) multiply.
+ */
+static int32_t multiply_factor(int16_t factor, int32_t value)
+{
+    return (int32_t)(uint16_t)factor * value;
 }
 
 #if !PID_ASSEMBLY_STEP
+/* Top byte of a two's complement int32: its sign and the seven bits below. */
+static uint8_t top_byte(uint32_t value)
+{
+    return (uint8_t)(value >> 24);
+}
+
+/* value within [−2^30, 2^30): its top byte, read as signed, is −64..63, so adding 64 leaves 0..127. */
+static uint8_t within_2_30(int32_t value)
+{
+    return (uint8_t)((uint8_t)(top_byte((uint32_t)value) + 0x40u) < 0x80u);
+}
+
 /*
- * Bounds behind every step below (factors are 0..32767, M = max_i_term <=
- * 2^28, and each product of a factor with e or Δy is below 2^31):
- * - an increment outside ±2^29 outweighs any |integral| <= M, so the clamped
- *   integral is ±M by the increment's sign; inside, the sum stays below 2^30.
- * - P·e + D·Δy overflowing int32, or outside ±2^29, is more than any
- *   integral can pull back into the int16 output range, so the output is the
- *   limit by its sign; inside, adding the integral stays below 2^30.
+ * clamp(integral + increment, limits) for |integral| <= 2^29 and any int32 increment: one outside
+ * ±2^30 takes the integral to the limit by its sign; inside, the sum stays below 2^31.
+ */
+static int32_t integrate(const pid_params_t *params, int32_t integral, int32_t increment)
+{
+    if (within_2_30(increment)) {
+        return clamp_int32(integral + increment, params->integral_min, params->integral_max);
+    }
+    return (increment < 0) ? params->integral_min : params->integral_max;
+}
+#endif
+
+#if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP
+/* Conditional integration: is e pushing an output that the last step clamped further into its limit? */
+static uint8_t pushes_further(uint8_t flags, int32_t error)
+{
+    return (uint8_t)(((flags & PID_FLAG_ABOVE_MAX) && error > 0) || ((flags & PID_FLAG_BELOW_MIN) && error < 0));
+}
+#endif
+
+/* The P term of the model at (setpoint, measurement), exactly: below 2^31 in magnitude. */
+static int64_t proportional_term(const pid_params_t *params, int16_t setpoint, int16_t measurement)
+{
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
+    int64_t raw = multiply_factor(params->p_factor, (int32_t)setpoint - measurement);
+#elif PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
+    int64_t raw = -(int64_t)multiply_factor(params->p_factor, measurement);
+
+    (void)setpoint;
+#else
+    int64_t raw = (int64_t)multiply_factor(params->p_setpoint_factor, setpoint) -
+                  multiply_factor(params->p_factor, measurement);
+#endif
+
+    return PID_DIRECTION(raw) >> PID_P_SHIFT_DOWN;
+}
+
+#if PID_DERIVATIVE_FILTER || PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
+/*
+ * floor(value·fraction / 2^16) for |value| <= 2^31 − 1 and fraction 0..65535, without a 64-bit
+ * multiply: value = high·2^16 + low with low 0..65535, and the low part's share is non-negative,
+ * so the floor splits. The result lies between 0 and value.
+ */
+static int32_t scale_by_fraction(int32_t value, uint16_t fraction)
+{
+    int16_t high = (int16_t)(value >> 16);
+    uint16_t low = (uint16_t)((uint32_t)value & 0xFFFFu);
+
+    return (int32_t)high * fraction + (int32_t)(((uint32_t)low * fraction) >> 16);
+}
+#endif
+
+/* P + D of the model, exactly, in int64; updates the filter and the input history. */
+static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    const pid_params_t *params = &state->params;
+    int64_t derivative;
+
+    if (!(state->flags & PID_FLAG_HAS_LAST)) {
+        state->last_setpoint = setpoint;
+        state->last_measurement = measurement;
+        state->flags |= PID_FLAG_HAS_LAST;
+    }
+    /* Differences of int16 values are formed in int32: on AVR, int is 16 bits. */
+    derivative = multiply_factor(params->d_factor, (int32_t)state->last_measurement - measurement);
+#if PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ONE
+    derivative += multiply_factor(params->d_factor, (int32_t)setpoint - state->last_setpoint);
+#elif PID_SETPOINT_WEIGHT_D == PID_WEIGHT_FRACTION
+    derivative += multiply_factor(params->d_setpoint_factor, (int32_t)setpoint - state->last_setpoint);
+#endif
+    derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_DOWN;
+#if PID_DERIVATIVE_FILTER
+    {
+        /* The filter state moves part of the way to the target, so it stays within ±(2^30 − 1). */
+        int32_t target = (int32_t)clamp_int64(derivative, 1 - PID_DECISIVE, PID_DECISIVE - 1);
+
+        state->derivative += scale_by_fraction(target - state->derivative, params->filter_factor);
+        derivative = state->derivative;
+    }
+#endif
+    state->last_setpoint = setpoint;
+    state->last_measurement = measurement;
+    return proportional_term(params, setpoint, measurement) + derivative;
+}
+
+static void adopt(pid_state_t *state, const pid_params_t *params)
+{
+    pid_params_t *own = &state->params;
+
+    *own = *params;
+    own->p_factor = factor_in_range(params->p_factor);
+    own->i_factor = factor_in_range(params->i_factor);
+    own->d_factor = factor_in_range(params->d_factor);
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+    own->p_setpoint_factor = factor_in_range(params->p_setpoint_factor);
+#endif
+#if PID_SETPOINT_WEIGHT_D == PID_WEIGHT_FRACTION
+    own->d_setpoint_factor = factor_in_range(params->d_setpoint_factor);
+#endif
+    own->output_max = (params->output_max < params->output_min) ? params->output_min : params->output_max;
+    own->integral_min = clamp_int32(params->integral_min, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
+    own->integral_max = clamp_int32(params->integral_max, own->integral_min, PID_INTEGRAL_LIMIT);
+    state->total_below_min = (int32_t)scale_up(own->output_min, PID_SUM_SHIFT) - PID_HALF_STEP;
+    state->total_above_max = (int32_t)scale_up(own->output_max, PID_SUM_SHIFT) + PID_HALF_STEP;
+}
+
+void pid_init(pid_state_t *state, const pid_params_t *params)
+{
+    adopt(state, params);
+    state->integral = clamp_integral(state, 0);
+    state->last_setpoint = 0;
+    state->last_measurement = 0;
+    state->manual_output = state->params.output_min;
+    state->flags = 0;
+#if PID_DERIVATIVE_FILTER
+    state->derivative = 0;
+#endif
+}
+
+void pid_set_params(pid_state_t *state, const pid_params_t *params)
+{
+    int64_t integral = state->integral;
+    int64_t before = proportional_term(&state->params, state->last_setpoint, state->last_measurement);
+
+    adopt(state, params);
+    if (state->flags & PID_FLAG_HAS_LAST) {
+        int64_t after = proportional_term(&state->params, state->last_setpoint, state->last_measurement);
+
+        integral += scale_up(before - after, PID_INTEGRAL_SHIFT_DOWN);
+    }
+    state->integral = clamp_integral(state, integral);
+    state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
+                                                state->params.output_max);
+}
+
+void pid_set_manual(pid_state_t *state, int16_t output)
+{
+    state->manual_output = (int16_t)clamp_int32(output, state->params.output_min, state->params.output_max);
+    state->flags |= PID_FLAG_MANUAL;
+}
+
+void pid_set_automatic(pid_state_t *state)
+{
+    state->flags &= (uint8_t)~PID_FLAG_MANUAL;
+}
+
+void pid_reset_integrator(pid_state_t *state)
+{
+    state->integral = clamp_integral(state, 0);
+}
+
+int16_t pid_step_manual(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT) - proportional_derivative(state, setpoint, measurement);
+
+    state->integral = clamp_integral(state, scale_up(wanted, PID_INTEGRAL_SHIFT_DOWN));
+    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL;
+    return state->manual_output;
+}
+
+#if !PID_KERNEL_LAYOUT
+/*
+ * Weights, the filter or back-calculation. P + D may need 33 bits, so it is formed in int64 and then
+ * limited to ±2^30, which changes no output: beyond that the output is the limit by sign whatever the
+ * integral (|integral| <= 2^29). Everything after that is int32 with the bounds noted.
+ */
+int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    const pid_params_t *params = &state->params;
+    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
+    int32_t limited;
+    int32_t integral;
+    int32_t total;
+
+    if (state->flags & PID_FLAG_MANUAL) {
+        return pid_step_manual(state, setpoint, measurement);
+    }
+    limited = (int32_t)clamp_int64(proportional_derivative(state, setpoint, measurement), -PID_DECISIVE,
+                                   PID_DECISIVE);
+#if PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
+    integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
+#else
+    integral = pushes_further(state->flags, error) ? state->integral
+                                                   : integrate(params, state->integral,
+                                                               multiply_factor(params->i_factor, error));
+#endif
+    /* |limited| <= 2^30 and |integral| <= 2^29: below 2^31. */
+    total = limited + (integral >> PID_INTEGRAL_SHIFT_DOWN);
+#if PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
+    {
+        /* The output limits in the sum's units are below 2^28, so |excess| < 2^31. */
+        int32_t excess = clamp_int32(total, state->total_below_min + PID_HALF_STEP,
+                                     state->total_above_max - PID_HALF_STEP) - total;
+        int32_t correction = scale_by_fraction(clamp_int32(excess, -PID_DECISIVE, PID_DECISIVE),
+                                               params->tracking_factor);
+
+#if PID_INTEGRAL_SHIFT_DOWN
+        /* In the integral's units a correction of 2^30 or more is decisive, like an increment. */
+        const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
+
+        if (correction >= decisive) {
+            integral = params->integral_max;
+        } else if (correction <= -decisive) {
+            integral = params->integral_min;
+        } else {
+            integral = integrate(params, integral, correction * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
+        }
+#else
+        integral = integrate(params, integral, correction);
+#endif
+        state->integral = integral;
+    }
+#else
+    state->integral = integral;
+#endif
+    if (total < state->total_below_min) {
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
+        return params->output_min;
+    }
+    if (total >= state->total_above_max) {
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
+        return params->output_max;
+    }
+    state->flags = PID_FLAG_HAS_LAST;
+    return (int16_t)((total + PID_HALF_STEP) >> PID_SUM_SHIFT);
+}
+
+#elif !PID_ASSEMBLY_STEP
+
+/*
+ * Stops gcc from carrying values loaded before this point past it. Without it,
+ * avr-gcc keeps the 32-bit integral limits live through the P and D
+ * multiplies and spills them to the stack. It changes no result.
+ */
+#if defined(__GNUC__)
+#define PID_COMPILER_BARRIER() __asm__ __volatile__("" ::: "memory")
+#else
+#define PID_COMPILER_BARRIER() ((void)0)
+#endif
+
+/* The output limit, low or high, noting which for the next step's conditional integration. */
+static int16_t clamped(pid_state_t *state, int low)
+{
+    if (low) {
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
+        return state->params.output_min;
+    }
+    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
+    return state->params.output_max;
+}
+
+/*
+ * Bounds behind every step below (factors are 0..32767, |integral limits| <=
+ * 2^29, and each product of a factor with a difference is below 2^31):
+ * - an increment outside ±2^30 outweighs any integral, so the clamped
+ *   integral is the limit by the increment's sign; inside, the sum stays
+ *   below 2^31.
+ * - P + D overflowing int32, or outside ±2^30, is more than any integral can
+ *   pull back into the int16 output range (PID_SUM_SHIFT <= 13), so the
+ *   output is the limit by its sign; inside, adding the integral stays below
+ *   2^31.
  * So every value below is exact and the result equals the model's formula.
  */
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
     /* Both differences span ±65535, so they are formed in int32, never in int. */
-    int32_t error = (int32_t)setpoint - measurement;
-    /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
-    int32_t measurement_fall = state->has_last_measurement ? (int32_t)state->last_measurement - measurement : 0;
+    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
+    int32_t measurement_fall;
     int32_t increment = multiply_factor(params->i_factor, error);
     int32_t proportional;
     int32_t derivative;
@@ -135,47 +386,52 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t integral;
     int32_t total;
 
-    state->last_measurement = measurement;
-    state->has_last_measurement = 1;
-
-    if (within_2_29(increment)) {
-        integral = clamp_int32(state->integral + increment, state->integral_min, params->max_i_term);
-    } else {
-        integral = (increment < 0) ? state->integral_min : params->max_i_term;
+    if (state->flags & PID_FLAG_MANUAL) {
+        return pid_step_manual(state, setpoint, measurement);
     }
+    /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
+    measurement_fall = (state->flags & PID_FLAG_HAS_LAST)
+                           ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+    state->last_setpoint = setpoint;
+    state->last_measurement = measurement;
+
+    integral = pushes_further(state->flags, error) ? state->integral : integrate(params, state->integral, increment);
     state->integral = integral;
     PID_COMPILER_BARRIER();
 
-    proportional = multiply_factor(params->p_factor, error);
-    derivative = multiply_factor(params->d_factor, measurement_fall);
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
+    proportional = multiply_factor(params->p_factor, error) >> PID_P_SHIFT_DOWN;
+#else
+    proportional = multiply_factor(params->p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
+#endif
+    derivative = multiply_factor(params->d_factor, measurement_fall) >> PID_D_SHIFT_DOWN;
     /* A wrapping sum: it overflowed exactly when both terms share a sign that the sum lacks. */
     p_d = (uint32_t)proportional + (uint32_t)derivative;
     if ((top_byte((uint32_t)proportional) ^ top_byte(p_d)) & (top_byte((uint32_t)derivative) ^ top_byte(p_d)) & 0x80u) {
-        return (proportional < 0) ? params->output_min : params->output_max;
+        return clamped(state, proportional < 0);
     }
     /* No overflow, so the sum is representable and the conversion exact. */
     total = (top_byte(p_d) & 0x80u) ? -(int32_t)(~p_d) - 1 : (int32_t)p_d;
-    if (!within_2_29(total)) {
-        return (total < 0) ? params->output_min : params->output_max;
+    if (!within_2_30(total)) {
+        return clamped(state, total < 0);
     }
-    total += integral;
+    total += integral >> PID_INTEGRAL_SHIFT_DOWN;
     if (total < state->total_below_min) {
-        return params->output_min;
+        return clamped(state, 1);
     }
     if (total >= state->total_above_max) {
-        return params->output_max;
+        return clamped(state, 0);
     }
+    state->flags = PID_FLAG_HAS_LAST;
+    total += PID_HALF_STEP;
+#if PID_SUM_SHIFT == 7
     /*
-     * floor((total + 64) / 128) now lies within the int16 output limits. It is
-     * formed as floor(·/256)·2 plus bit 7, because avr-gcc turns a 32-bit >> 7
-     * into a seven-pass loop but >> 8 into byte moves.
+     * floor(total / 128) is formed as floor(·/256)·2 plus bit 7, because
+     * avr-gcc turns a 32-bit >> 7 into a seven-pass loop but >> 8 into byte moves.
      */
-    total += PID_SCALING_FACTOR / 2;
     return (int16_t)((int16_t)(total >> 8) * 2 + ((uint8_t)total >> 7));
+#else
+    return (int16_t)(total >> PID_SUM_SHIFT);
+#endif
 }
-#endif /* !PID_ASSEMBLY_STEP */
-
-void pid_reset_integrator(pid_state_t *state)
-{
-    state->integral = 0;
-}
+#endif /* PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

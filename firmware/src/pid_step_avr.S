@@ -1,13 +1,18 @@
 /*
  * pid_step_avr.S: pid_step() for AVR cores with a hardware multiplier.
  *
- * The same function as the portable C in pid.c, to the bit: the simavr tests
- * compare both against avrpid.model. It exists for speed. Three things make
- * it several times cheaper than what avr-gcc makes of the C:
+ * The same function as the int32 C in pid.c, to the bit: the simavr tests
+ * compare both against avrpid.model. It exists for speed, and covers the
+ * layouts pid.h calls PID_KERNEL_LAYOUT (b of 0 or 1, c = 0, no filter,
+ * clamping anti-windup), with any scaling and either direction; the shifts
+ * and the direction are assembled in from pid_config.h, so they cost
+ * nothing at run time. What makes it several times cheaper than avr-gcc's
+ * code for the C:
  * - a factor (0..32767) times a 17-bit difference is four MULs plus a sign
  *   fix, inline, where libgcc's __muluhisi3 costs a call and six MULs;
  * - after the 32-bit P + D addition the V and S flags are the signed overflow
  *   test and the true sign, so no sign-bit arithmetic is needed;
+ * - the 8- and 16-bit shifts between the terms' scales are byte moves;
  * - only four call-saved registers are used.
  *
  * Define PID_PORTABLE_C to build the C path on these cores instead.
@@ -15,10 +20,13 @@
  * Register use (avr-gcc ABI): r25:r24 state, r23:r22 setpoint,
  * r21:r20 measurement in; r25:r24 result out; r18-r27, r30, r31 and r0 are
  * free; r1 must be zero on return; r14-r17 are saved and restored.
- * Inside: Z = state, e in r26:r19:r18, Δy in r25:r23:r22, r24 = 0,
- * factors in r21:r20, products in r17..r14 and r27:r26:r19:r18.
+ * Inside: Z = state, e in r26:r19:r18, Δy in r23:r25:r24, r22 = 0,
+ * factors in r21:r20 once the measurement is used, products in r17..r14
+ * and r27:r26:r19:r18.
  */
-#if defined(__AVR_HAVE_MUL__) && !defined(PID_PORTABLE_C)
+#include "pid.h"
+
+#if PID_ASSEMBLY_STEP
 
 /* pid_state_t layout; pid.c asserts the same offsets with offsetof. */
 #define P_FACTOR         0
@@ -26,15 +34,27 @@
 #define D_FACTOR         4
 #define OUTPUT_MIN       6
 #define OUTPUT_MAX       8
-#define MAX_I_TERM       10
-#define INTEGRAL         14
-#define INTEGRAL_MIN     18
+#define INTEGRAL_MIN     10
+#define INTEGRAL_MAX     14
+#define INTEGRAL         18
 #define TOTAL_BELOW_MIN  22
 #define TOTAL_ABOVE_MAX  26
-#define LAST_MEASUREMENT 30
-#define HAS_LAST         32
+#define LAST_SETPOINT    30
+#define LAST_MEASUREMENT 32
+#define FLAGS            36
 
-#define zero r24
+#define zero r22
+
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
+/* Proportional on measurement keeps −y in r27:r21:r20 through the I stage, so factors go to r13:r12. */
+#define FACTOR_LO r12
+#define FACTOR_HI r13
+#define SAVED_FACTOR_REGISTERS 1
+#else
+#define FACTOR_LO r20
+#define FACTOR_HI r21
+#define SAVED_FACTOR_REGISTERS 0
+#endif
 
 /*
  * p3:p2:p1:p0 = factor × x, exactly, for a factor fh:fl in 0..32767 and a
@@ -62,12 +82,47 @@
 1:
 .endm
 
+/* x = −x for a 17-bit x = xs:xh:xl (xh and xs in r16..r31); ±65535 and 65536 stay within 17 bits. */
+.macro NEGATE24 xl, xh, xs
+    com  \xs
+    com  \xh
+    neg  \xl
+    sbci \xh, 0xFF
+    sbci \xs, 0xFF
+.endm
+
+/* p3:p2:p1:p0 = floor(p / 2^bits) for bits 0, 8 or 16: the byte moves of an arithmetic shift. */
+.macro SHIFT_DOWN bits, p0, p1, p2, p3
+    .if \bits == 8
+    mov  \p0, \p1
+    mov  \p1, \p2
+    mov  \p2, \p3
+    lsl  \p3
+    sbc  \p3, \p3
+    .elseif \bits == 16
+    movw \p0, \p2
+    lsl  \p3
+    sbc  \p3, \p3
+    mov  \p2, \p3
+    .endif
+.endm
+
 /* Load the int32 at Z+offset into d3:d2:d1:d0. */
 .macro LOAD32 offset, d0, d1, d2, d3
     ldd  \d0, Z+\offset
     ldd  \d1, Z+\offset+1
     ldd  \d2, Z+\offset+2
     ldd  \d3, Z+\offset+3
+.endm
+
+/*
+ * Branch to label unless the int32 with top byte top is within [−2^30, 2^30), that is unless
+ * bits 31 and 30 agree: lsl leaves V = N ⊕ C = bit 30 ⊕ bit 31. Clobbers r0.
+ */
+.macro BRANCH_UNLESS_WITHIN_2_30 top, label
+    mov  r0, \top
+    lsl  r0
+    brvs \label
 .endm
 
 /* a3:a2:a1:a0 += the int32 at Z+offset. */
@@ -82,14 +137,6 @@
     adc  \a3, r0
 .endm
 
-/* Branch to label unless the int32 with top byte top is within [−2^29, 2^29); clobbers temp. */
-.macro BRANCH_UNLESS_WITHIN_2_29 top, temp, label
-    mov  \temp, \top
-    subi \temp, -0x20
-    cpi  \temp, 0x40
-    brsh \label
-.endm
-
 /* Signed compare of a3:a2:a1:a0 with the int32 at Z+offset; ldd leaves the flags alone. */
 .macro COMPARE32 offset, a0, a1, a2, a3
     ldd  r0, Z+\offset
@@ -102,17 +149,116 @@
     cpc  \a3, r0
 .endm
 
+/* a3:a2:a1:a0 += floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN), read from the state; clobbers t and sign. */
+.macro ADD_INTEGRAL a0, a1, a2, a3, t, sign
+#if PID_INTEGRAL_SHIFT_DOWN == 0
+    ADD32 INTEGRAL, \a0, \a1, \a2, \a3
+#else
+    /* The dropped bytes are replaced by copies of the sign, formed before the carry chain starts. */
+    ldd  \t, Z+INTEGRAL+3
+    clr  \sign
+    sbrc \t, 7
+    com  \sign
+#if PID_INTEGRAL_SHIFT_DOWN == 8
+    ldd  r0, Z+INTEGRAL+1
+    add  \a0, r0
+    ldd  r0, Z+INTEGRAL+2
+    adc  \a1, r0
+    adc  \a2, \t
+    adc  \a3, \sign
+#else
+    ldd  r0, Z+INTEGRAL+2
+    add  \a0, r0
+    adc  \a1, \t
+    adc  \a2, \sign
+    adc  \a3, \sign
+#endif
+#endif
+.endm
+
+/*
+ * r25:r24 = floor(a / 2^PID_SUM_SHIFT) for an a known to give an int16.
+ * The result is bits F..F+15 of a: byte moves for the whole bytes of the
+ * shift, and at most four one-bit shifts of three bytes for the rest.
+ */
+#define SHIFT_BYTES (PID_SUM_SHIFT / 8)
+#define SHIFT_BITS (PID_SUM_SHIFT % 8)
+.macro EXTRACT_OUTPUT a0, a1, a2, a3
+#if SHIFT_BITS == 0
+    .if SHIFT_BYTES == 0
+    movw r24, \a0
+    .else
+    mov  r24, \a1
+    mov  r25, \a2
+    .endif
+#elif SHIFT_BITS >= 4
+    /* Shift left by 8 − F%8: bits F.. then start a byte higher. */
+    .if SHIFT_BYTES == 0
+    .rept 8 - SHIFT_BITS
+    lsl  \a0
+    rol  \a1
+    rol  \a2
+    .endr
+    mov  r24, \a1
+    mov  r25, \a2
+    .else
+    .rept 8 - SHIFT_BITS
+    lsl  \a1
+    rol  \a2
+    rol  \a3
+    .endr
+    mov  r24, \a2
+    mov  r25, \a3
+    .endif
+#else
+    .if SHIFT_BYTES == 0
+    .rept SHIFT_BITS
+    asr  \a2
+    ror  \a1
+    ror  \a0
+    .endr
+    movw r24, \a0
+    .else
+    .rept SHIFT_BITS
+    asr  \a3
+    ror  \a2
+    ror  \a1
+    .endr
+    mov  r24, \a1
+    mov  r25, \a2
+    .endif
+#endif
+.endm
+
     .text
     .global pid_step
     .type   pid_step, @function
 pid_step:
+    movw r30, r24
+    /* The flags live in r1 (the zero register, free until the first MUL) until the integral is formed. */
+    ldd  r1, Z+FLAGS
+    sbrc r1, 1
+    rjmp .Lmanual
+#if SAVED_FACTOR_REGISTERS
+    push r12
+    push r13
+#endif
     push r14
     push r15
     push r16
     push r17
-    movw r30, r24
 
-    /* e = setpoint − measurement as r26:r19:r18; r27 keeps the measurement's sign byte. */
+    /* y(n−1) in r25:r24, y itself on the first step so the derivative does not kick; then the history. */
+    ldd  r24, Z+LAST_MEASUREMENT
+    ldd  r25, Z+LAST_MEASUREMENT+1
+    sbrs r1, 0
+    movw r24, r20
+    std  Z+LAST_MEASUREMENT, r20
+    std  Z+LAST_MEASUREMENT+1, r21
+    std  Z+LAST_SETPOINT, r22
+    std  Z+LAST_SETPOINT+1, r23
+
+    /* e = r − y as r26:r19:r18; r27 keeps the measurement's sign byte. */
     movw r18, r22
     clr  r26
     sbrc r23, 7
@@ -124,38 +270,55 @@ pid_step:
     sbc  r19, r21
     sbc  r26, r27
 
-    /* Δy = y(n−1) − y as r25:r23:r22; 0 on the first step, so the derivative does not kick. */
-    ldd  r22, Z+LAST_MEASUREMENT
-    ldd  r23, Z+LAST_MEASUREMENT+1
-    ldd  r24, Z+HAS_LAST
-    tst  r24
-    brne 2f
-    movw r22, r20
-    ldi  r24, 1
-    std  Z+HAS_LAST, r24
-2:  std  Z+LAST_MEASUREMENT, r20
-    std  Z+LAST_MEASUREMENT+1, r21
-    clr  r25
-    sbrc r23, 7
-    com  r25
-    sub  r22, r20
-    sbc  r23, r21
-    sbc  r25, r27
+    /* Δy = y(n−1) − y as r23:r25:r24. */
+    clr  r23
+    sbrc r25, 7
+    com  r23
+    sub  r24, r20
+    sbc  r25, r21
+    sbc  r23, r27
+#if PID_REVERSE_ACTING
+    NEGATE24 r18, r19, r26
+    NEGATE24 r24, r25, r23
+#endif
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
+    /* Proportional on measurement: P multiplies −y (direct) or y (reverse), in r27:r21:r20. */
+#if !PID_REVERSE_ACTING
+    NEGATE24 r20, r21, r27
+#endif
+#define P_OPERAND r20, r21, r27
+#else
+#define P_OPERAND r18, r19, r26
+#endif
     clr  zero
 
     /*
-     * integral = clamp(integral + I·e, −M, M); an increment outside ±2^29 saturates by its sign.
-     * The old integral is within ±M, so only the limit on the increment's side can be crossed.
+     * Conditional integration: after an output clamped high, a positive e is not integrated, and after
+     * one clamped low a negative e. e = 0 integrates nothing either way.
      */
-    ldd  r20, Z+I_FACTOR
-    ldd  r21, Z+I_FACTOR+1
-    MULTIPLY_FACTOR r20, r21, r18, r19, r26, r14, r15, r16, r17
-    mov  r21, r17
-    BRANCH_UNLESS_WITHIN_2_29 r17, r20, 5f
+    sbrc r1, 2
+    rjmp 10f
+    sbrs r1, 3
+    rjmp 11f
+    sbrc r26, 7
+    rjmp 12f
+    rjmp 11f
+10: sbrs r26, 7
+    rjmp 12f
+
+    /*
+     * integral = clamp(integral + I·e, min, max); an increment outside ±2^30 goes to the limit by its
+     * sign. The old integral is within the limits, so only the limit on the increment's side can be crossed.
+     */
+11: ldd  FACTOR_LO, Z+I_FACTOR
+    ldd  FACTOR_HI, Z+I_FACTOR+1
+    MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, r18, r19, r26, r14, r15, r16, r17
+    BRANCH_UNLESS_WITHIN_2_30 r17, 5f
+    mov  r1, r17
     ADD32 INTEGRAL, r14, r15, r16, r17
-    sbrc r21, 7
+    sbrc r1, 7
     rjmp 9f
-    COMPARE32 MAX_I_TERM, r14, r15, r16, r17
+    COMPARE32 INTEGRAL_MAX, r14, r15, r16, r17
     brge 6f
     rjmp 8f
 9:  COMPARE32 INTEGRAL_MIN, r14, r15, r16, r17
@@ -165,19 +328,22 @@ pid_step:
     rjmp 6f
 7:  LOAD32 INTEGRAL_MIN, r14, r15, r16, r17
     rjmp 8f
-6:  LOAD32 MAX_I_TERM, r14, r15, r16, r17
+6:  LOAD32 INTEGRAL_MAX, r14, r15, r16, r17
 8:  std  Z+INTEGRAL, r14
     std  Z+INTEGRAL+1, r15
     std  Z+INTEGRAL+2, r16
     std  Z+INTEGRAL+3, r17
+12:
 
-    /* P·e + D·Δy; on signed overflow (V) the true sign is S, and the output is the limit by sign. */
-    ldd  r20, Z+P_FACTOR
-    ldd  r21, Z+P_FACTOR+1
-    MULTIPLY_FACTOR r20, r21, r18, r19, r26, r14, r15, r16, r17
+    /* P + D; on signed overflow (V) the true sign is S, and the output is the limit by sign. */
+    ldd  FACTOR_LO, Z+P_FACTOR
+    ldd  FACTOR_HI, Z+P_FACTOR+1
+    MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, P_OPERAND, r14, r15, r16, r17
+    SHIFT_DOWN PID_P_SHIFT_DOWN, r14, r15, r16, r17
     ldd  r20, Z+D_FACTOR
     ldd  r21, Z+D_FACTOR+1
-    MULTIPLY_FACTOR r20, r21, r22, r23, r25, r18, r19, r26, r27
+    MULTIPLY_FACTOR r20, r21, r24, r25, r23, r18, r19, r26, r27
+    SHIFT_DOWN PID_D_SHIFT_DOWN, r18, r19, r26, r27
     add  r14, r18
     adc  r15, r19
     adc  r16, r26
@@ -185,42 +351,106 @@ pid_step:
     brvc 3f
     brlt .Lreturn_min
     rjmp .Lreturn_max
-3:  BRANCH_UNLESS_WITHIN_2_29 r17, r25, 4f
+3:  BRANCH_UNLESS_WITHIN_2_30 r17, 4f
 
-    /* total = P·e + D·Δy + integral, below 2^30 in magnitude; then clamp and round. */
-    ADD32 INTEGRAL, r14, r15, r16, r17
+    /* total = P + D + floor(integral / 2^shift), below 2^31 in magnitude; then clamp and round. */
+    ADD_INTEGRAL r14, r15, r16, r17, r18, r19
+#if PID_SUM_SHIFT == 7
+    /*
+     * AVR221's scaling: q = floor((total + 64) / 128) is bits 7..22, bytes 1 and 2 after one left
+     * shift. It fits int16 exactly when bits 22..30 agree (|total| < 1.5·2^30, so bit 31 agrees with
+     * bit 30 whenever they do); then two 16-bit compares with the limits decide. T keeps the sign.
+     */
+    ldi  r18, 0x40
+    add  r14, r18
+    adc  r15, zero
+    adc  r16, zero
+    adc  r17, zero
+    bst  r17, 7
+    lsl  r14
+    rol  r15
+    rol  r16
+    rol  r17
+    mov  r0, r16
+    lsl  r0
+    sbc  r0, r0
+    cp   r0, r17
+    brne 13f
+    ldd  r18, Z+OUTPUT_MIN
+    ldd  r19, Z+OUTPUT_MIN+1
+    cp   r15, r18
+    cpc  r16, r19
+    brlt .Lreturn_min_loaded
+    ldd  r18, Z+OUTPUT_MAX
+    ldd  r19, Z+OUTPUT_MAX+1
+    cp   r18, r15
+    cpc  r19, r16
+    brlt .Lreturn_max_loaded
+    mov  r24, r15
+    mov  r25, r16
+    ldi  r18, PID_FLAG_HAS_LAST
+    rjmp .Lreturn
+13: brts .Lreturn_min
+    rjmp .Lreturn_max
+#else
     COMPARE32 TOTAL_BELOW_MIN, r14, r15, r16, r17
     brlt .Lreturn_min
     COMPARE32 TOTAL_ABOVE_MAX, r14, r15, r16, r17
     brge .Lreturn_max
-    /* floor((total + 64) / 128) fits int16 now: bits 7..22 of total + 64. */
-    ldi  r25, 0x40
-    add  r14, r25
+#if PID_SUM_SHIFT > 0
+    /* + 2^(F−1): round half up. The total is below the upper threshold, so nothing overflows. */
+    ldi  r18, lo8(1 << (PID_SUM_SHIFT - 1))
+    add  r14, r18
+#if PID_SUM_SHIFT > 8
+    ldi  r18, hi8(1 << (PID_SUM_SHIFT - 1))
+    adc  r15, r18
+#else
     adc  r15, zero
+#endif
     adc  r16, zero
-    lsl  r14
-    rol  r15
-    rol  r16
-    mov  r24, r15
-    mov  r25, r16
+    adc  r17, zero
+#endif
+    EXTRACT_OUTPUT r14, r15, r16, r17
+    ldi  r18, PID_FLAG_HAS_LAST
     rjmp .Lreturn
+#endif
 
 4:  sbrs r17, 7
     rjmp .Lreturn_max
 .Lreturn_min:
-    ldd  r24, Z+OUTPUT_MIN
-    ldd  r25, Z+OUTPUT_MIN+1
+    ldd  r18, Z+OUTPUT_MIN
+    ldd  r19, Z+OUTPUT_MIN+1
+.Lreturn_min_loaded:
+    movw r24, r18
+    ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN
     rjmp .Lreturn
 .Lreturn_max:
-    ldd  r24, Z+OUTPUT_MAX
-    ldd  r25, Z+OUTPUT_MAX+1
+    ldd  r18, Z+OUTPUT_MAX
+    ldd  r19, Z+OUTPUT_MAX+1
+.Lreturn_max_loaded:
+    movw r24, r18
+    ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
 .Lreturn:
+    std  Z+FLAGS, r18
     clr  r1
     pop  r17
     pop  r16
     pop  r15
     pop  r14
+#if SAVED_FACTOR_REGISTERS
+    pop  r13
+    pop  r12
+#endif
     ret
+
+.Lmanual:
+    /* Manual mode: the C tracking step, with the arguments untouched and r1 zero again. */
+    clr  r1
+#if defined(__AVR_HAVE_JMP_CALL__)
+    jmp  pid_step_manual
+#else
+    rjmp pid_step_manual
+#endif
     .size pid_step, .-pid_step
 
 #endif

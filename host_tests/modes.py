@@ -1,0 +1,49 @@
+"""A scripted run that switches modes, gains and the integral while comparing a controller with the model."""
+
+from __future__ import annotations
+
+import random
+
+from avrpid import model, vectors
+from avrpid.model import Layout, PidParams
+
+Sample = tuple[int, int]
+
+
+def run_script(controller: object, layout: Layout, params: PidParams, samples: list[Sample],
+               generator: random.Random) -> str | None:
+    """Step ``controller`` (already initialised with ``params``) and the model through ``samples`` in
+    chunks, between them switching to manual and back, changing the parameters and resetting the
+    integral. Returns None, or a description of the first difference in an output or the integral."""
+    reference = model.Pid(layout, params)
+    position = 0
+    while position < len(samples):
+        chunk = samples[position:position + generator.randint(1, 48)]
+        action = generator.choice(["none", "none", "manual", "automatic", "params", "reset"])
+        if action == "manual":
+            output = generator.randint(-32768, 32767)
+            reference.set_manual(output)
+            controller.set_manual(output)  # type: ignore[attr-defined]
+        elif action == "automatic":
+            reference.set_automatic()
+            controller.set_automatic()  # type: ignore[attr-defined]
+        elif action == "params":
+            new = vectors.random_params(generator)
+            reference.set_params(new)
+            controller.set_params(new)  # type: ignore[attr-defined]
+        elif action == "reset":
+            reference.reset_integrator()
+            controller.reset_integrator()  # type: ignore[attr-defined]
+        expected = [reference.step(*sample) for sample in chunk]
+        actual = steps(controller, chunk)
+        if actual != expected or controller.integral != reference.integral:  # type: ignore[attr-defined]
+            return (f"{params} after {action} at step {position}: outputs {actual[:8]} vs {expected[:8]}, "
+                    f"integral {controller.integral} vs {reference.integral}")  # type: ignore[attr-defined]
+        position += len(chunk)
+    return None
+
+
+def steps(controller: object, samples: list[Sample]) -> list[int]:
+    if hasattr(controller, "run"):  # a simavr.VectorRunner
+        return controller.steps(samples)  # type: ignore[attr-defined]
+    return controller.steps([s for s, _ in samples], [m for _, m in samples])  # type: ignore[attr-defined]
