@@ -90,7 +90,7 @@ def cycles(c: Context, check: bool = False) -> None:
         failures = reports.budget_failures(rows) + reports.size_failures(size_rows)
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
-        print("cycle check: every build bit-exact; every gated cycle and byte budget met")
+        print("cycle check: every build bit-exact; every gated budget met (see the budget column for issue 3's)")
 
 
 @task(pre=[check_toolchain])

@@ -113,6 +113,7 @@ class Pid:
     last_measurement: int = 0
     manual_output: int | None = None  # None in automatic mode
     saturation: int = 0  # +1 / −1: the last automatic output was clamped at the upper / lower limit
+    retune_from: PidParams | None = None  # the gains before pid_set_params(), until the next step
     _thresholds: tuple[int, int] = field(default=(0, 0), repr=False)
 
     def __post_init__(self) -> None:
@@ -140,6 +141,12 @@ class Pid:
     def step(self, setpoint: int, measurement: int) -> int:
         """pid_step(): inputs are int16, the result is within the output limits."""
         layout, params = self.layout, self.params
+        if self.retune_from is not None:
+            # Bumpless gain change: the integral takes over the change of the P term at these inputs.
+            change = (self._proportional(self.retune_from, setpoint, measurement)
+                      - self._proportional(params, setpoint, measurement))
+            self.integral = self._clamp_integral(self.integral + (change << layout.integral_shift_down))
+            self.retune_from = None
         if self.last_setpoint is None:
             self.last_setpoint, self.last_measurement = setpoint, measurement
         error = self._sign() * (setpoint - measurement)
@@ -196,13 +203,10 @@ class Pid:
         self.manual_output = None
 
     def set_params(self, params: PidParams) -> None:
-        """pid_set_params(): new gains; the integral absorbs the change of the proportional term."""
-        old = self.params
+        """pid_set_params(): new gains; at the next step the integral absorbs the change of the P term."""
+        if self.retune_from is None:
+            self.retune_from = self.params
         self._adopt(params)
-        if self.last_setpoint is not None:
-            change = (self._proportional(old, self.last_setpoint, self.last_measurement)
-                      - self._proportional(self.params, self.last_setpoint, self.last_measurement))
-            self.integral += change << self.layout.integral_shift_down
         self.integral = self._clamp_integral(self.integral)
         if self.manual_output is not None:
             self.manual_output = clamp(self.manual_output, self.params.output_min, self.params.output_max)

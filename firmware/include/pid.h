@@ -77,10 +77,14 @@
 
 /** Bits of pid_state_t::flags. */
 #define PID_FLAG_HAS_LAST 0x01
-#define PID_FLAG_MANUAL 0x02
+/** Manual mode or a gain change pending: pid_step() hands over to pid_step_special(). */
+#define PID_FLAG_SPECIAL 0x02
 /** The last automatic output was clamped at output_max / output_min (conditional integration). */
 #define PID_FLAG_ABOVE_MAX 0x04
 #define PID_FLAG_BELOW_MIN 0x08
+#define PID_FLAG_MANUAL 0x10
+/** pid_set_params() was called; the next step makes the change bumpless. */
+#define PID_FLAG_RETUNE 0x20
 
 #ifndef __ASSEMBLER__
 
@@ -131,10 +135,16 @@ typedef struct {
     int32_t integral;          /**< Σ i_factor·e(k), within the integral limits. */
     int32_t total_below_min;   /**< Sums below this round under output_min. */
     int32_t total_above_max;   /**< Sums at or above this round over output_max. */
-    int16_t last_setpoint;     /**< r(n−1), valid with PID_FLAG_HAS_LAST. */
     int16_t last_measurement;  /**< y(n−1), valid with PID_FLAG_HAS_LAST. */
     int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
-    uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped. */
+    int16_t retune_p_factor;   /**< p_factor before pid_set_params(), while PID_FLAG_RETUNE is set. */
+    uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped, ... */
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+    int16_t retune_p_setpoint_factor;  /**< p_setpoint_factor before pid_set_params(). */
+#endif
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
+    int16_t last_setpoint;     /**< r(n−1), for the derivative of c·r; valid with PID_FLAG_HAS_LAST. */
+#endif
 #if PID_DERIVATIVE_FILTER
     int32_t derivative;        /**< The filtered D term, in the sum's units. */
 #endif
@@ -195,11 +205,13 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
 /**
  * @brief Change the parameters without a jump in the output.
  *
- * The integral keeps its value, which is in output units, and absorbs the
- * change of the proportional term at the previous inputs, so the output for
- * unchanged inputs stays what it was (within the new limits). The
- * derivative history and the mode are kept. The scaling (PID_*_SHIFT*) is
- * compile-time: @p params must come from the same pid_config.h layout.
+ * The integral keeps its value, which is in output units, so a new I gain
+ * does not rescale it. At the next pid_step() it also absorbs the change of
+ * the proportional term at that step's inputs, so that step's output is
+ * what the old gains would have given (within the new limits), and the new
+ * gains act from there on. The derivative history and the mode are kept.
+ * The scaling (PID_*_SHIFT*) is compile-time: @p params must come from the
+ * same pid_config.h layout.
  *
  * **Scaling and overflow.** The correction is formed in int64 and the
  * integral clamped to the new limits, so any parameters are safe.
@@ -241,8 +253,8 @@ void pid_set_automatic(pid_state_t *state);
  */
 void pid_reset_integrator(pid_state_t *state);
 
-/** Manual-mode step; pid_step() hands over to it. Not for direct use. */
-int16_t pid_step_manual(pid_state_t *state, int16_t setpoint, int16_t measurement);
+/** pid_step() in manual mode or after pid_set_params(); pid_step() hands over to it. Not for direct use. */
+int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement);
 
 #ifdef __cplusplus
 }

@@ -42,9 +42,9 @@ PID_REQUIRE_OFFSET(pid_params_t, integral_max, 14);
 PID_REQUIRE_OFFSET(pid_state_t, integral, 18);
 PID_REQUIRE_OFFSET(pid_state_t, total_below_min, 22);
 PID_REQUIRE_OFFSET(pid_state_t, total_above_max, 26);
-PID_REQUIRE_OFFSET(pid_state_t, last_setpoint, 30);
-PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 32);
-PID_REQUIRE_OFFSET(pid_state_t, manual_output, 34);
+PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 30);
+PID_REQUIRE_OFFSET(pid_state_t, manual_output, 32);
+PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, 34);
 PID_REQUIRE_OFFSET(pid_state_t, flags, 36);
 #endif
 
@@ -169,7 +169,9 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
     int64_t derivative;
 
     if (!(state->flags & PID_FLAG_HAS_LAST)) {
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
         state->last_setpoint = setpoint;
+#endif
         state->last_measurement = measurement;
         state->flags |= PID_FLAG_HAS_LAST;
     }
@@ -190,7 +192,9 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
         derivative = state->derivative;
     }
 #endif
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
     state->last_setpoint = setpoint;
+#endif
     state->last_measurement = measurement;
     return proportional_term(params, setpoint, measurement) + derivative;
 }
@@ -220,10 +224,16 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
 {
     adopt(state, params);
     state->integral = clamp_integral(state, 0);
-    state->last_setpoint = 0;
     state->last_measurement = 0;
     state->manual_output = state->params.output_min;
+    state->retune_p_factor = 0;
     state->flags = 0;
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+    state->retune_p_setpoint_factor = 0;
+#endif
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
+    state->last_setpoint = 0;
+#endif
 #if PID_DERIVATIVE_FILTER
     state->derivative = 0;
 #endif
@@ -231,16 +241,16 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
 
 void pid_set_params(pid_state_t *state, const pid_params_t *params)
 {
-    int64_t integral = state->integral;
-    int64_t before = proportional_term(&state->params, state->last_setpoint, state->last_measurement);
-
-    adopt(state, params);
-    if (state->flags & PID_FLAG_HAS_LAST) {
-        int64_t after = proportional_term(&state->params, state->last_setpoint, state->last_measurement);
-
-        integral += scale_up(before - after, PID_INTEGRAL_SHIFT_DOWN);
+    /* Several changes before a step: the correction is against the gains that produced the last output. */
+    if (!(state->flags & PID_FLAG_RETUNE)) {
+        state->retune_p_factor = state->params.p_factor;
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+        state->retune_p_setpoint_factor = state->params.p_setpoint_factor;
+#endif
+        state->flags |= PID_FLAG_RETUNE | PID_FLAG_SPECIAL;
     }
-    state->integral = clamp_integral(state, integral);
+    adopt(state, params);
+    state->integral = clamp_integral(state, state->integral);
     state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
                                                 state->params.output_max);
 }
@@ -248,12 +258,15 @@ void pid_set_params(pid_state_t *state, const pid_params_t *params)
 void pid_set_manual(pid_state_t *state, int16_t output)
 {
     state->manual_output = (int16_t)clamp_int32(output, state->params.output_min, state->params.output_max);
-    state->flags |= PID_FLAG_MANUAL;
+    state->flags |= PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
 }
 
 void pid_set_automatic(pid_state_t *state)
 {
     state->flags &= (uint8_t)~PID_FLAG_MANUAL;
+    if (!(state->flags & PID_FLAG_RETUNE)) {
+        state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
+    }
 }
 
 void pid_reset_integrator(pid_state_t *state)
@@ -261,13 +274,32 @@ void pid_reset_integrator(pid_state_t *state)
     state->integral = clamp_integral(state, 0);
 }
 
-int16_t pid_step_manual(pid_state_t *state, int16_t setpoint, int16_t measurement)
+int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
-    int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT) - proportional_derivative(state, setpoint, measurement);
+    if (state->flags & PID_FLAG_RETUNE) {
+        pid_params_t before = state->params;
+        int64_t change;
 
-    state->integral = clamp_integral(state, scale_up(wanted, PID_INTEGRAL_SHIFT_DOWN));
-    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL;
-    return state->manual_output;
+        before.p_factor = state->retune_p_factor;
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+        before.p_setpoint_factor = state->retune_p_setpoint_factor;
+#endif
+        change = proportional_term(&before, setpoint, measurement) -
+                 proportional_term(&state->params, setpoint, measurement);
+        state->integral = clamp_integral(state, state->integral + scale_up(change, PID_INTEGRAL_SHIFT_DOWN));
+        state->flags &= (uint8_t)~PID_FLAG_RETUNE;
+    }
+    if (state->flags & PID_FLAG_MANUAL) {
+        /* Tracking: the integral that makes the automatic output equal the manual one. */
+        int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT) -
+                         proportional_derivative(state, setpoint, measurement);
+
+        state->integral = clamp_integral(state, scale_up(wanted, PID_INTEGRAL_SHIFT_DOWN));
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
+        return state->manual_output;
+    }
+    state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
+    return pid_step(state, setpoint, measurement);
 }
 
 #if !PID_KERNEL_LAYOUT
@@ -284,8 +316,8 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t integral;
     int32_t total;
 
-    if (state->flags & PID_FLAG_MANUAL) {
-        return pid_step_manual(state, setpoint, measurement);
+    if (state->flags & PID_FLAG_SPECIAL) {
+        return pid_step_special(state, setpoint, measurement);
     }
     limited = (int32_t)clamp_int64(proportional_derivative(state, setpoint, measurement), -PID_DECISIVE,
                                    PID_DECISIVE);
@@ -386,13 +418,12 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t integral;
     int32_t total;
 
-    if (state->flags & PID_FLAG_MANUAL) {
-        return pid_step_manual(state, setpoint, measurement);
+    if (state->flags & PID_FLAG_SPECIAL) {
+        return pid_step_special(state, setpoint, measurement);
     }
     /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
     measurement_fall = (state->flags & PID_FLAG_HAS_LAST)
                            ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
-    state->last_setpoint = setpoint;
     state->last_measurement = measurement;
 
     integral = pushes_further(state->flags, error) ? state->integral : integrate(params, state->integral, increment);

@@ -39,8 +39,7 @@
 #define INTEGRAL         18
 #define TOTAL_BELOW_MIN  22
 #define TOTAL_ABOVE_MAX  26
-#define LAST_SETPOINT    30
-#define LAST_MEASUREMENT 32
+#define LAST_MEASUREMENT 30
 #define FLAGS            36
 
 #define zero r22
@@ -238,7 +237,7 @@ pid_step:
     /* The flags live in r1 (the zero register, free until the first MUL) until the integral is formed. */
     ldd  r1, Z+FLAGS
     sbrc r1, 1
-    rjmp .Lmanual
+    rjmp .Lspecial
 #if SAVED_FACTOR_REGISTERS
     push r12
     push r13
@@ -255,8 +254,6 @@ pid_step:
     movw r24, r20
     std  Z+LAST_MEASUREMENT, r20
     std  Z+LAST_MEASUREMENT+1, r21
-    std  Z+LAST_SETPOINT, r22
-    std  Z+LAST_SETPOINT+1, r23
 
     /* e = r − y as r26:r19:r18; r27 keeps the measurement's sign byte. */
     movw r18, r22
@@ -293,24 +290,20 @@ pid_step:
     clr  zero
 
     /*
-     * Conditional integration: after an output clamped high, a positive e is not integrated, and after
-     * one clamped low a negative e. e = 0 integrates nothing either way.
+     * Conditional integration: after an output clamped high (flag bit 2), a positive e is not
+     * integrated, and after one clamped low (bit 3) a negative e; for a negative e, bit 3 is moved
+     * to bit 2, so one test decides. e = 0 integrates nothing either way.
      */
-    sbrc r1, 2
-    rjmp 10f
-    sbrs r1, 3
-    rjmp 11f
     sbrc r26, 7
-    rjmp 12f
-    rjmp 11f
-10: sbrs r26, 7
+    lsr  r1
+    sbrc r1, 2
     rjmp 12f
 
     /*
      * integral = clamp(integral + I·e, min, max); an increment outside ±2^30 goes to the limit by its
      * sign. The old integral is within the limits, so only the limit on the increment's side can be crossed.
      */
-11: ldd  FACTOR_LO, Z+I_FACTOR
+    ldd  FACTOR_LO, Z+I_FACTOR
     ldd  FACTOR_HI, Z+I_FACTOR+1
     MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, r18, r19, r26, r14, r15, r16, r17
     BRANCH_UNLESS_WITHIN_2_30 r17, 5f
@@ -443,13 +436,13 @@ pid_step:
 #endif
     ret
 
-.Lmanual:
-    /* Manual mode: the C tracking step, with the arguments untouched and r1 zero again. */
+.Lspecial:
+    /* Manual mode or a pending gain change: the C step, with the arguments untouched and r1 zero again. */
     clr  r1
 #if defined(__AVR_HAVE_JMP_CALL__)
-    jmp  pid_step_manual
+    jmp  pid_step_special
 #else
-    rjmp pid_step_manual
+    rjmp pid_step_special
 #endif
     .size pid_step, .-pid_step
 
