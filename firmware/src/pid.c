@@ -59,6 +59,12 @@ static int32_t clamp_int32(int32_t value, int32_t low, int32_t high)
     return value;
 }
 
+static int16_t factor_in_range(int16_t factor)
+{
+    return (factor < 0) ? (int16_t)0 : factor;
+}
+
+#if !PID_KERNEL_LAYOUT
 static int64_t clamp_int64(int64_t value, int64_t low, int64_t high)
 {
     if (value < low) {
@@ -70,20 +76,16 @@ static int64_t clamp_int64(int64_t value, int64_t low, int64_t high)
     return value;
 }
 
-static int16_t factor_in_range(int16_t factor)
-{
-    return (factor < 0) ? (int16_t)0 : factor;
-}
-
 /* value·2^shift for any sign (<< of a negative value would be undefined), without a 64-bit multiply. */
 static int64_t scale_up(int64_t value, int shift)
 {
     return (int64_t)((uint64_t)value << shift);
 }
+#endif
 
-static int32_t clamp_integral(const pid_state_t *state, int64_t value)
+static int32_t clamp_integral(const pid_state_t *state, int32_t value)
 {
-    return (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
+    return clamp_int32(value, state->params.integral_min, state->params.integral_max);
 }
 
 /*
@@ -96,7 +98,6 @@ static int32_t multiply_factor(int16_t factor, int32_t value)
     return (int32_t)(uint16_t)factor * value;
 }
 
-#if !PID_ASSEMBLY_STEP
 /* Top byte of a two's complement int32: its sign and the seven bits below. */
 static uint8_t top_byte(uint32_t value)
 {
@@ -120,6 +121,56 @@ static int32_t integrate(const pid_params_t *params, int32_t integral, int32_t i
     }
     return (increment < 0) ? params->integral_min : params->integral_max;
 }
+
+/*
+ * clamp(integral + value·2^PID_INTEGRAL_SHIFT_DOWN, limits) for |value| <= 2^30: a shifted value of
+ * 2^30 or more outweighs any integral (|integral| <= 2^29), so it goes to the limit by its sign.
+ */
+#if PID_KERNEL_LAYOUT || PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
+static int32_t integrate_scaled(const pid_params_t *params, int32_t integral, int32_t value)
+{
+#if PID_INTEGRAL_SHIFT_DOWN
+    const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
+
+    if (value >= decisive) {
+        return params->integral_max;
+    }
+    if (value <= -decisive) {
+        return params->integral_min;
+    }
+    return integrate(params, integral, value * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
+#else
+    return integrate(params, integral, value);
+#endif
+}
+#endif
+
+#if PID_KERNEL_LAYOUT
+/* clamp(a + b, ±2^30) for any int32 a and b, exactly: a wrapped sum that lost its sign is beyond it. */
+static int32_t limited_sum(int32_t a, int32_t b)
+{
+    uint32_t sum = (uint32_t)a + (uint32_t)b;
+
+    if ((top_byte((uint32_t)a) ^ top_byte(sum)) & (top_byte((uint32_t)b) ^ top_byte(sum)) & 0x80u) {
+        return (a < 0) ? -PID_DECISIVE : PID_DECISIVE;
+    }
+    {
+        int32_t exact = (top_byte(sum) & 0x80u) ? -(int32_t)(~sum) - 1 : (int32_t)sum;
+
+        return clamp_int32(exact, -PID_DECISIVE, PID_DECISIVE);
+    }
+}
+
+/* The P term of a kernel layout (b of 0 or 1), exactly: below 2^31 in magnitude. */
+static int32_t kernel_proportional(int16_t p_factor, int16_t setpoint, int16_t measurement)
+{
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
+    return multiply_factor(p_factor, PID_DIRECTION((int32_t)setpoint - measurement)) >> PID_P_SHIFT_DOWN;
+#else
+    (void)setpoint;
+    return multiply_factor(p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
+#endif
+}
 #endif
 
 #if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP
@@ -130,6 +181,7 @@ static uint8_t pushes_further(uint8_t flags, int32_t error)
 }
 #endif
 
+#if !PID_KERNEL_LAYOUT
 /* The P term of the model at (setpoint, measurement), exactly: below 2^31 in magnitude. */
 static int64_t proportional_term(const pid_params_t *params, int16_t setpoint, int16_t measurement)
 {
@@ -198,6 +250,7 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
     state->last_measurement = measurement;
     return proportional_term(params, setpoint, measurement) + derivative;
 }
+#endif
 
 static void adopt(pid_state_t *state, const pid_params_t *params)
 {
@@ -216,8 +269,9 @@ static void adopt(pid_state_t *state, const pid_params_t *params)
     own->output_max = (params->output_max < params->output_min) ? params->output_min : params->output_max;
     own->integral_min = clamp_int32(params->integral_min, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
     own->integral_max = clamp_int32(params->integral_max, own->integral_min, PID_INTEGRAL_LIMIT);
-    state->total_below_min = (int32_t)scale_up(own->output_min, PID_SUM_SHIFT) - PID_HALF_STEP;
-    state->total_above_max = (int32_t)scale_up(own->output_max, PID_SUM_SHIFT) + PID_HALF_STEP;
+    /* |limit|·2^PID_SUM_SHIFT <= 2^15·2^13: int32 holds it. */
+    state->total_below_min = own->output_min * ((int32_t)1 << PID_SUM_SHIFT) - PID_HALF_STEP;
+    state->total_above_max = own->output_max * ((int32_t)1 << PID_SUM_SHIFT) + PID_HALF_STEP;
 }
 
 void pid_init(pid_state_t *state, const pid_params_t *params)
@@ -274,6 +328,40 @@ void pid_reset_integrator(pid_state_t *state)
     state->integral = clamp_integral(state, 0);
 }
 
+#if PID_KERNEL_LAYOUT
+/*
+ * Kernel layouts, in int32: P + D is used limited to ±2^30 and the P change of a gain change too.
+ * That changes nothing: beyond it the integral goes to a limit either way (|integral| <= 2^29).
+ */
+int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    const pid_params_t *params = &state->params;
+
+    if (state->flags & PID_FLAG_RETUNE) {
+        int32_t before = kernel_proportional(state->retune_p_factor, setpoint, measurement);
+        int32_t after = kernel_proportional(params->p_factor, setpoint, measurement);
+
+        /* |after| < 2^31, so negating it is exact. */
+        state->integral = integrate_scaled(params, state->integral, limited_sum(before, -after));
+        state->flags &= (uint8_t)~PID_FLAG_RETUNE;
+    }
+    if (state->flags & PID_FLAG_MANUAL) {
+        int32_t fall = (state->flags & PID_FLAG_HAS_LAST)
+                           ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+        int32_t derivative = multiply_factor(params->d_factor, fall) >> PID_D_SHIFT_DOWN;
+        int32_t limited = limited_sum(kernel_proportional(params->p_factor, setpoint, measurement), derivative);
+        /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31. */
+        int32_t wanted = state->manual_output * ((int32_t)1 << PID_SUM_SHIFT) - limited;
+
+        state->last_measurement = measurement;
+        state->integral = integrate_scaled(params, 0, clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE));
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
+        return state->manual_output;
+    }
+    state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
+    return pid_step(state, setpoint, measurement);
+}
+#else
 int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     if (state->flags & PID_FLAG_RETUNE) {
@@ -286,7 +374,8 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #endif
         change = proportional_term(&before, setpoint, measurement) -
                  proportional_term(&state->params, setpoint, measurement);
-        state->integral = clamp_integral(state, state->integral + scale_up(change, PID_INTEGRAL_SHIFT_DOWN));
+        state->integral = (int32_t)clamp_int64(state->integral + scale_up(change, PID_INTEGRAL_SHIFT_DOWN),
+                                               state->params.integral_min, state->params.integral_max);
         state->flags &= (uint8_t)~PID_FLAG_RETUNE;
     }
     if (state->flags & PID_FLAG_MANUAL) {
@@ -294,13 +383,16 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
         int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT) -
                          proportional_derivative(state, setpoint, measurement);
 
-        state->integral = clamp_integral(state, scale_up(wanted, PID_INTEGRAL_SHIFT_DOWN));
+        state->integral = (int32_t)clamp_int64(scale_up(wanted, PID_INTEGRAL_SHIFT_DOWN), state->params.integral_min,
+                                               state->params.integral_max);
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
         return state->manual_output;
     }
     state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
     return pid_step(state, setpoint, measurement);
 }
+
+#endif
 
 #if !PID_KERNEL_LAYOUT
 /*
@@ -338,20 +430,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
         int32_t correction = scale_by_fraction(clamp_int32(excess, -PID_DECISIVE, PID_DECISIVE),
                                                params->tracking_factor);
 
-#if PID_INTEGRAL_SHIFT_DOWN
-        /* In the integral's units a correction of 2^30 or more is decisive, like an increment. */
-        const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
-
-        if (correction >= decisive) {
-            integral = params->integral_max;
-        } else if (correction <= -decisive) {
-            integral = params->integral_min;
-        } else {
-            integral = integrate(params, integral, correction * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
-        }
-#else
-        integral = integrate(params, integral, correction);
-#endif
+        integral = integrate_scaled(params, integral, correction);
         state->integral = integral;
     }
 #else
