@@ -89,8 +89,8 @@ def anti_windup_figure(path: Path) -> Path:
     control.set_ylabel("u (counts)")
     control.set_xlabel("time (s)")
     control.grid(alpha=0.3)
-    figure.suptitle(f"{windup.DEMONSTRATION_TITLE}: a load of {windup.DEMONSTRATION_LOAD:g} counts "
-                    f"from {windup.LOAD_WINDOW[0]:g} s to {windup.LOAD_WINDOW[1]:g} s saturates the output")
+    figure.suptitle(f"{windup.DEMONSTRATION_TITLE}\na load of {windup.DEMONSTRATION_LOAD:g} counts "
+                    f"from {windup.LOAD_WINDOW[0]:g} s to {windup.LOAD_WINDOW[1]:g} s holds the output at its limit")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     pyplot.close(figure)
