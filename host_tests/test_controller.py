@@ -3,6 +3,7 @@ and the behaviour of the features: manual mode, bumpless gain changes, reverse a
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import subprocess
 import sys
@@ -205,7 +206,7 @@ def test_gain_change_is_bumpless(host_build: HostBuild) -> None:
         pid.steps([600] * 30, [550] * 30)
     before = controller.step(600, 550)
     reference.step(600, 550)
-    stronger = model.replace(EXAMPLE, p_factor=768)  # Kp 2 -> 6
+    stronger = dataclasses.replace(EXAMPLE, p_factor=768)  # Kp 2 -> 6
     controller.set_params(stronger)
     # Same inputs: the integral absorbed the change of Kp·e (4·50 = 200 counts), so only the
     # integral's own step (0.4·50 = 20) separates the next output from the last one.
@@ -216,7 +217,7 @@ def test_gain_change_is_bumpless(host_build: HostBuild) -> None:
 
 
 def test_reverse_action_mirrors_direct_action() -> None:
-    direct, reverse = EXAMPLE_LAYOUT, model.replace(EXAMPLE_LAYOUT, reverse=True)
+    direct, reverse = EXAMPLE_LAYOUT, dataclasses.replace(EXAMPLE_LAYOUT, reverse=True)
     generator = random.Random(5)
     for _ in range(50):
         parameters = vectors.random_params(generator)
@@ -230,8 +231,8 @@ def test_reverse_action_mirrors_direct_action() -> None:
 
 
 def test_setpoint_weight_zero_removes_the_proportional_kick() -> None:
-    on_error, on_measurement = EXAMPLE_LAYOUT, model.replace(EXAMPLE_LAYOUT, setpoint_weight_p="zero")
-    no_integral = model.replace(EXAMPLE, i_factor=0, output_min=-1023)
+    on_error, on_measurement = EXAMPLE_LAYOUT, dataclasses.replace(EXAMPLE_LAYOUT, setpoint_weight_p="zero")
+    no_integral = dataclasses.replace(EXAMPLE, i_factor=0, output_min=-1023)
     step = [(0, 0)] * 3 + [(500, 0)] * 3
     assert model.run(on_error, no_integral, step)[3] == 1000  # Kp·500 = 1000 at once
     assert model.run(on_measurement, no_integral, step)[3] == 0  # b = 0: only the integral would act

@@ -15,7 +15,7 @@ least 10 significant bits; with F = 7 and no shifts this is AVR221's scaling.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 FACTOR_MAX = 32767
@@ -212,14 +212,7 @@ class Pid:
             self.manual_output = clamp(self.manual_output, self.params.output_min, self.params.output_max)
 
 
-def new(layout: Layout, params: PidParams) -> Pid:
-    return Pid(layout, params)
-
-
 def run(layout: Layout, params: PidParams, samples: Iterable[tuple[int, int]]) -> list[int]:
     """Outputs of a freshly initialised controller over (setpoint, measurement) pairs."""
     controller = Pid(layout, params)
     return [controller.step(setpoint, measurement) for setpoint, measurement in samples]
-
-
-__all__ = ["Layout", "Pid", "PidParams", "clamp", "new", "replace", "run"]

@@ -132,7 +132,7 @@ typedef struct {
  */
 typedef struct {
     pid_params_t params;       /**< Parameters as normalised by pid_init(). */
-    int32_t integral;          /**< Σ i_factor·e(k), within the integral limits. */
+    int32_t integral;          /**< The integral, in 2^-(PID_SUM_SHIFT + PID_INTEGRAL_SHIFT_DOWN) output counts. */
     int32_t total_below_min;   /**< Sums below this round under output_min. */
     int32_t total_above_max;   /**< Sums at or above this round over output_max. */
     int16_t last_measurement;  /**< y(n−1), valid with PID_FLAG_HAS_LAST. */
@@ -173,7 +173,7 @@ void pid_init(pid_state_t *state, const pid_params_t *params);
  *
  *     P = floor(s·(Pb·r − P·y) / 2^PID_P_SHIFT_DOWN)            Pb = P·b
  *     D = floor(s·(Dc·(r − r') + D·(y' − y)) / 2^PID_D_SHIFT_DOWN)   Dc = D·c
- *     filtered: D = d += floor((clamp(D, ±2^30) − d)·filter_factor / 2^16)
+ *     filtered: D = d += floor((clamp(D, ±(2^30 − 1)) − d)·filter_factor / 2^16)
  *     integral = clamp(integral + i_factor·e, integral_min, integral_max)
  *                unless the last output was clamped at a limit and e pushes further
  *                that way (conditional integration; not with back-calculation)
@@ -182,9 +182,12 @@ void pid_init(pid_state_t *state, const pid_params_t *params);
  *
  * half is 2^(PID_SUM_SHIFT−1) (0 when the shift is 0): round half up. With
  * back-calculation the integral then also moves by floor(x·tracking_factor
- * / 2^16)·2^PID_INTEGRAL_SHIFT_DOWN, x = clamp(total, output limits in sum
- * units) − total, limited to ±2^30. In manual mode the output is the manual
- * value and the integral is set to what makes the automatic output equal it.
+ * / 2^16)·2^PID_INTEGRAL_SHIFT_DOWN, where x = clamp(t, output limits in sum
+ * units) − t, limited to ±2^30, and t is the total with P + D limited to
+ * ±2^30 (which changes no output). In manual mode the output is the manual
+ * value and the integral is set to what makes the automatic total equal it.
+ * The first step after pid_set_params() first adds to the integral the P
+ * term of the old gains minus that of the new ones, at this step's inputs.
  *
  * **Scaling and overflow.** Inputs are int16 counts, so differences span
  * ±65535 and each product of a factor (0..32767) with one is below 2^31.
@@ -193,7 +196,8 @@ void pid_init(pid_state_t *state, const pid_params_t *params);
  * when |i_factor·e| reaches 2^30, the integral goes to the limit by sign.
  * Every other sum stays below 2^31, so the output is the exact-integer
  * formula above for every input and parameter set, with 16-bit or 32-bit
- * `int`. Layouts with weights, the filter or back-calculation work in int64.
+ * `int`. Layouts with weights, the filter or back-calculation form P + D in
+ * int64 (so a c·r derivative may use 33 bits) and the rest in int32.
  *
  * @param state       Initialised controller state.
  * @param setpoint    Desired value r, in measurement counts.

@@ -4,19 +4,22 @@
  *
  * pid_step() has two C forms, chosen by the layout in pid_config.h: an int32
  * one for the layouts the assembly kernel also covers (these must be fast on
- * cores without MUL), and an int64 one for weights, the filter and
- * back-calculation, where exactness is simplest to show in 64 bits.
+ * cores without MUL), and one for weights, the filter and back-calculation,
+ * which forms P + D in int64, where exactness is simplest to show. The manual
+ * mode and gain-change step, pid_step_special(), follows the same split.
  */
 #include <stddef.h>
 
 #include "pid.h"
 
 /*
- * One implementation-defined behaviour is relied on, and it holds on every gcc
- * and clang target: >> of a negative value is an arithmetic shift. Compile
- * failure here is better than a silently different result.
+ * Two implementation-defined behaviours are relied on, and they hold on every
+ * gcc and clang target: >> of a negative value is an arithmetic shift, and an
+ * unsigned value beyond a signed type's range converts modulo 2^N (scale_up
+ * only). Compile failure here is better than a silently different result.
  */
-typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64_t)-256 >> 7) == -2 ? 1 : -1];
+typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64_t)-256 >> 7) == -2 &&
+                                           (int32_t)(uint32_t)0xFFFFFFFFu == -1 ? 1 : -1];
 
 #if PID_REVERSE_ACTING
 #define PID_DIRECTION(value) (-(value))
