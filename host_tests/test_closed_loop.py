@@ -158,6 +158,27 @@ def test_anti_windup_removes_avr221s_overshoot_after_saturation(case: Case) -> N
     assert avr221_settling >= AFTER_LOAD - case.derived.config.gains.sample_period
 
 
+@pytest.mark.parametrize("weight", [0.0, 0.5])
+@pytest.mark.parametrize("case", [case for case in CASES if case.integral_action][:2], ids=lambda case: case.name)
+def test_setpoint_weighting_keeps_the_anti_windup(case: Case, weight: float) -> None:
+    """Issue 3 §2: with b < 1 (b = 0 is proportional on measurement) windup stays prevented.
+
+    The setpoint then acts more through the integral, so recovery may take up to twice as long.
+    Before the integral's default limits accounted for the weight, b = 0 stalled far from the setpoint.
+    """
+    weighted = case.configuration.replace("[output]", f"b = {weight}\n[output]")
+    assert factors.derive(config.parse(weighted, "weighted")).config.structure.setpoint_weight_p == weight
+    removal = samples(case, LOAD_END)
+    load = saturating_load(case)
+    runs = windup.compare(weighted, case.fresh_plant(), [STEP] * len(load), load)
+    overshoot = {name: windup.overshoot_after(trajectory, removal) for name, trajectory in runs.items()}
+    assert overshoot[windup.CONDITIONAL] <= 0.25 * overshoot[windup.AVR221]
+    assert overshoot[windup.BACK_CALCULATION] <= 0.25 * overshoot[windup.AVR221]
+    for name in (windup.CONDITIONAL, windup.BACK_CALCULATION):
+        assert runs[name].metrics(removal).settling_time <= 2 * case.max_recovery_time, name
+        assert runs[name].metrics(removal).steady_state_error <= 2.5, name
+
+
 def test_plant_discretisation_is_exact() -> None:
     # A first-order lag under a held unit input: y(nT) = K(1 − e^(−nT/τ)) exactly, for any T.
     for period in (0.001, 0.1, 1.0):

@@ -126,6 +126,8 @@ ERRORS = [
     ("non-positive max_i_term", VALID + "max_i_term = 0\n", "output.max_i_term", "must be > 0"),
     ("max_i_term excluding the output range", VALID.replace("min = 0", "min = 100") + "max_i_term = 50\n",
      "output.max_i_term", "leaves no integral within the output range"),
+    ("input min above max", VALID + "[input]\nmin = 100\nmax = 10\n", "input.min", "must be below input.max"),
+    ("input beyond int16", VALID + "[input]\nmax = 70000\n", "input.max", "must fit int16"),
     ("unknown MCU", VALID + "[target]\nmcu = \"atmega8\"\n", "target.mcu", "unsupported MCU"),
     ("excessive f_cpu", VALID + "[target]\nf_cpu = 40000000\n", "target.f_cpu", "must be 1..20000000"),
 ]
@@ -221,6 +223,17 @@ def test_integral_limits_default_to_the_output_range() -> None:
     assert derived.integral_range == (0, 1023 << derived.layout.integral_shift)
 
 
+def test_setpoint_weights_widen_the_integral_limits_to_what_steady_state_needs() -> None:
+    # At r = y, u = s·Kp·(b − 1)·y + integral. Kp = 2, b = 0, y in 0..1023: direct needs
+    # 0 + 2·0 .. 1023 + 2·1023 = 0..3069; reverse 0 − 2·1023 .. 1023 − 0 = −2046..1023.
+    on_measurement = VALID.replace("td = 0.02", "td = 0.02\nb = 0") + "[input]\nmin = 0\nmax = 1023\n"
+    assert derive(on_measurement).integral_limits == (0, 3069)
+    reverse = on_measurement.replace("b = 0", 'b = 0\ndirection = "reverse"')
+    assert derive(reverse).integral_limits == (-2046, 1023)
+    # b = 0.5 halves the shift; without [input] the whole int16 range is assumed.
+    assert derive(VALID.replace("td = 0.02", "td = 0.02\nb = 0.5")).integral_limits == (-32768, 1023 + 32767)
+
+
 # Issue 3 §6: the example's gains (Kp = 2, Ti = 0.05 s, Td = 0.02 s) from 100 µs to 10 s.
 @pytest.mark.parametrize("period", [0.0001, 0.001, 0.01, 0.1, 1.0, 10.0])
 def test_every_factor_keeps_ten_significant_bits_at_any_sample_time(period: float) -> None:
@@ -240,7 +253,7 @@ def test_avr221_scaling_is_kept_where_it_is_exact_enough() -> None:
 
 def test_structure_options_reach_the_layout_and_factors() -> None:
     derived = derive(VALID.replace("td = 0.02", 'td = 0.02\nb = 0.5\nc = 1.0\nn = 8\ndirection = "reverse"')
-                     + "[anti_windup]\ntt = 0.04\n")
+                     + "[input]\nmin = 0\nmax = 1023\n[anti_windup]\ntt = 0.04\n")
     layout = derived.layout
     assert (layout.setpoint_weight_p, layout.setpoint_weight_d, layout.reverse) == ("fraction", "one", True)
     assert layout.derivative_filter and layout.back_calculation and not layout.runs_assembly_kernel

@@ -27,9 +27,10 @@ ZIEGLER_NICHOLS: dict[str, tuple[float, float, float]] = {
 KNOWN_MCUS: dict[str, int] = {"atmega328p": 20_000_000, "attiny85": 20_000_000}
 
 _ALLOWED_KEYS: dict[str, set[str]] = {
-    "": {"pid", "output", "anti_windup", "target"},
+    "": {"pid", "input", "output", "anti_windup", "target"},
     "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols", "b", "c", "n", "direction"},
     "pid.ziegler_nichols": {"controller", "kc", "pc"},
+    "input": {"min", "max"},
     "output": {"min", "max", "max_i_term"},
     "anti_windup": {"method", "kt", "tt"},
     "target": {"mcu", "f_cpu"},
@@ -87,6 +88,7 @@ class Config:
     mcu: str
     f_cpu: int
     structure: Structure = Structure()
+    input_range: tuple[int, int] | None = None  # measurement (and setpoint) counts; None = not given
 
 
 def _number(table: dict[str, Any], key: str, field: str) -> float | None:
@@ -194,6 +196,21 @@ def _ziegler_nichols(table: dict[str, Any], period: float) -> tuple[Gains, str]:
     kd = kp * td_ratio * pc
     origin = f"Ziegler-Nichols {controller}, Kc = {kc:g}, Pc = {pc:g} s (AVR221 Table 2-1)"
     return Gains(period, kp, ki, kd), origin
+
+
+def _input(table: dict[str, Any]) -> tuple[int, int] | None:
+    if not table:
+        return None
+    limits = []
+    for key, default in (("min", INT16_MIN), ("max", INT16_MAX)):
+        value = _integer(table, key, f"input.{key}")
+        value = default if value is None else value
+        if not INT16_MIN <= value <= INT16_MAX:
+            raise ConfigError(f"input.{key}", f"must fit int16, {INT16_MIN}..{INT16_MAX} (got {value})")
+        limits.append(value)
+    if limits[0] >= limits[1]:
+        raise ConfigError("input.min", f"must be below input.max (got min = {limits[0]}, max = {limits[1]})")
+    return limits[0], limits[1]
 
 
 def _output(output: dict[str, Any]) -> tuple[int, int, int | None]:
@@ -313,8 +330,9 @@ def from_document(document: dict[str, Any], source: str) -> Config:
     gains, origin, fields = _gains(document["pid"])
     low, high, max_i_term = _output(document.get("output", {}))
     structure = _structure(document, gains)
+    input_range = _input(document.get("input", {}))
     mcu, f_cpu = _target(document.get("target", {}))
-    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu, structure)
+    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu, structure, input_range)
 
 
 def read_file(path: Path) -> str:

@@ -9,7 +9,7 @@ import itertools
 import math
 from dataclasses import dataclass, replace
 
-from .config import INT16_MAX, Config, ConfigError
+from .config import INT16_MAX, INT16_MIN, Config, ConfigError
 from .model import INTEGRAL_LIMIT, SUM_SHIFT_MAX, UNIT_FRACTION_MAX, Layout, PidParams
 from .simulation import FloatPid
 
@@ -193,14 +193,26 @@ def _unrepresentable(config: Config, integral_limits: tuple[int, int]) -> Config
 
 
 def _integral_limits(config: Config) -> tuple[int, int]:
-    """The integral's limits in output units: the output range, narrowed by max_i_term if given."""
-    low, high = config.output_min, config.output_max
+    """The integral's limits in output units: what it can need at steady state, narrowed by max_i_term.
+
+    At steady state (r = y) the output is s·Kp·(b − 1)·y + integral, so the integral spans the
+    output range shifted by s·Kp·(1 − b)·y over the input range (int16 unless [input] says
+    otherwise). With b = 1 that is exactly the output range.
+    """
+    low, high = float(config.output_min), float(config.output_max)
+    share = config.gains.kp * (1.0 - config.structure.setpoint_weight_p)
+    if share:
+        input_low, input_high = config.input_range or (INT16_MIN, INT16_MAX)
+        sign = -1.0 if config.structure.reverse else 1.0
+        shifts = (sign * share * input_low, sign * share * input_high)
+        low, high = low + min(shifts), high + max(shifts)
+    limits = math.floor(low), math.ceil(high)
     if config.max_i_term is not None:
-        low, high = max(low, -config.max_i_term), min(high, config.max_i_term)
-        if low > high:
+        limits = max(limits[0], -config.max_i_term), min(limits[1], config.max_i_term)
+        if limits[0] > limits[1]:
             raise ConfigError("output.max_i_term", f"{config.max_i_term} leaves no integral within the output "
                               f"range {config.output_min}..{config.output_max}; raise it or omit it")
-    return low, high
+    return limits
 
 
 def _structure_factors(config: Config, p: Factor, d: Factor) -> tuple[list[Factor], list[str]]:
