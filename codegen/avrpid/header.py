@@ -135,14 +135,19 @@ def _aligned(sections: list[tuple[str, list[Macro]]]) -> list[Section]:
     ]
 
 
-_environment = jinja2.Environment(
-    loader=jinja2.PackageLoader("avrpid", "templates"),
-    undefined=jinja2.StrictUndefined,
-    trim_blocks=True,
-    lstrip_blocks=True,
-    keep_trailing_newline=True,
-    autoescape=False,
-)
+def template_environment(autoescape: bool) -> jinja2.Environment:
+    """The package's jinja2 templates; strict about undefined names, whitespace as written."""
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("avrpid", "templates"),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=autoescape,
+    )
+
+
+_environment = template_environment(autoescape=False)
 
 
 def render(derived: Derived, source_text: str) -> str:

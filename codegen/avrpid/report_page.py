@@ -5,20 +5,12 @@ from __future__ import annotations
 import base64
 from pathlib import Path
 
-import jinja2
-
 from . import __version__, avrbuild, factors, header, plots, reports
 from .config import load as load_config
 from .paths import DEFAULT_CONFIG, REPORTS
 from .pil_report import ScenarioResult
 
-_environment = jinja2.Environment(
-    loader=jinja2.PackageLoader("avrpid", "templates"),
-    undefined=jinja2.StrictUndefined,
-    trim_blocks=True,
-    lstrip_blocks=True,
-    autoescape=True,
-)
+_environment = header.template_environment(autoescape=True)
 
 
 def _encoded(path: Path) -> str:

@@ -124,28 +124,27 @@
     brvs \label
 .endm
 
-/* a3:a2:a1:a0 += the int32 at Z+offset. */
-.macro ADD32 offset, a0, a1, a2, a3
+/*
+ * first/rest applied byte by byte, low to high, to a3:a2:a1:a0 and the int32 at Z+offset:
+ * add/adc adds it, cp/cpc compares with it (signed, from the flags). ldd leaves the flags alone.
+ */
+.macro WITH_INT32 first, rest, offset, a0, a1, a2, a3
     ldd  r0, Z+\offset
-    add  \a0, r0
+    \first  \a0, r0
     ldd  r0, Z+\offset+1
-    adc  \a1, r0
+    \rest  \a1, r0
     ldd  r0, Z+\offset+2
-    adc  \a2, r0
+    \rest  \a2, r0
     ldd  r0, Z+\offset+3
-    adc  \a3, r0
+    \rest  \a3, r0
 .endm
 
-/* Signed compare of a3:a2:a1:a0 with the int32 at Z+offset; ldd leaves the flags alone. */
+.macro ADD32 offset, a0, a1, a2, a3
+    WITH_INT32 add, adc, \offset, \a0, \a1, \a2, \a3
+.endm
+
 .macro COMPARE32 offset, a0, a1, a2, a3
-    ldd  r0, Z+\offset
-    cp   \a0, r0
-    ldd  r0, Z+\offset+1
-    cpc  \a1, r0
-    ldd  r0, Z+\offset+2
-    cpc  \a2, r0
-    ldd  r0, Z+\offset+3
-    cpc  \a3, r0
+    WITH_INT32 cp, cpc, \offset, \a0, \a1, \a2, \a3
 .endm
 
 /* a3:a2:a1:a0 += floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN), read from the state; clobbers t and sign. */
