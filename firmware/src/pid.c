@@ -158,9 +158,13 @@ static int32_t limited_sum(int32_t a, int32_t b)
         return (a < 0) ? -PID_DECISIVE : PID_DECISIVE;
     }
     {
+        /* No overflow, so the sum is representable and the conversion exact. */
         int32_t exact = (top_byte(sum) & 0x80u) ? -(int32_t)(~sum) - 1 : (int32_t)sum;
 
-        return clamp_int32(exact, -PID_DECISIVE, PID_DECISIVE);
+        if (!within_2_30(exact)) {
+            return (exact < 0) ? -PID_DECISIVE : PID_DECISIVE;
+        }
+        return exact;
     }
 }
 
@@ -464,17 +468,6 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 #define PID_COMPILER_BARRIER() ((void)0)
 #endif
 
-/* The output limit, low or high, noting which for the next step's conditional integration. */
-static int16_t clamped(pid_state_t *state, int low)
-{
-    if (low) {
-        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
-        return state->params.output_min;
-    }
-    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
-    return state->params.output_max;
-}
-
 /*
  * Bounds behind every step below (factors are 0..32767, |integral limits| <=
  * 2^29, and each product of a factor with a difference is below 2^31):
@@ -482,8 +475,8 @@ static int16_t clamped(pid_state_t *state, int low)
  *   integral is the limit by the increment's sign; inside, the sum stays
  *   below 2^31.
  * - P + D overflowing int32, or outside ±2^30, is more than any integral can
- *   pull back into the int16 output range (PID_SUM_SHIFT <= 13), so the
- *   output is the limit by its sign; inside, adding the integral stays below
+ *   pull back into the int16 output range (PID_SUM_SHIFT <= 13), so limiting
+ *   it to ±2^30 leaves the output alone; then adding the integral stays below
  *   2^31.
  * So every value below is exact and the result equals the model's formula.
  */
@@ -496,7 +489,6 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t increment = multiply_factor(params->i_factor, error);
     int32_t proportional;
     int32_t derivative;
-    uint32_t p_d;
     int32_t integral;
     int32_t total;
 
@@ -512,28 +504,19 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     state->integral = integral;
     PID_COMPILER_BARRIER();
 
-#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
-    proportional = multiply_factor(params->p_factor, error) >> PID_P_SHIFT_DOWN;
-#else
-    proportional = multiply_factor(params->p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
-#endif
+    proportional = kernel_proportional(params->p_factor, setpoint, measurement);
     derivative = multiply_factor(params->d_factor, measurement_fall) >> PID_D_SHIFT_DOWN;
-    /* A wrapping sum: it overflowed exactly when both terms share a sign that the sum lacks. */
-    p_d = (uint32_t)proportional + (uint32_t)derivative;
-    if ((top_byte((uint32_t)proportional) ^ top_byte(p_d)) & (top_byte((uint32_t)derivative) ^ top_byte(p_d)) & 0x80u) {
-        return clamped(state, proportional < 0);
-    }
-    /* No overflow, so the sum is representable and the conversion exact. */
-    total = (top_byte(p_d) & 0x80u) ? -(int32_t)(~p_d) - 1 : (int32_t)p_d;
-    if (!within_2_30(total)) {
-        return clamped(state, total < 0);
-    }
+    /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
+    total = limited_sum(proportional, derivative);
     total += integral >> PID_INTEGRAL_SHIFT_DOWN;
+    /* The flags note a clamped output for the next step's conditional integration. */
     if (total < state->total_below_min) {
-        return clamped(state, 1);
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
+        return params->output_min;
     }
     if (total >= state->total_above_max) {
-        return clamped(state, 0);
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
+        return params->output_max;
     }
     state->flags = PID_FLAG_HAS_LAST;
     total += PID_HALF_STEP;
