@@ -236,3 +236,25 @@ def test_setpoint_weight_zero_removes_the_proportional_kick() -> None:
     step = [(0, 0)] * 3 + [(500, 0)] * 3
     assert model.run(on_error, no_integral, step)[3] == 1000  # Kp·500 = 1000 at once
     assert model.run(on_measurement, no_integral, step)[3] == 0  # b = 0: only the integral would act
+
+
+def test_derivative_filter_smooths_measurement_noise() -> None:
+    # D alone (Kd/T = 4, factor 512) on ±8 counts of noise around 500: with N = 8 (Td/N = 2.5 ms,
+    # filter factor 65536·0.01/0.0125 = 52429) the output swings less than without the filter.
+    unfiltered = EXAMPLE_LAYOUT
+    filtered = dataclasses.replace(EXAMPLE_LAYOUT, derivative_filter=True)
+    parameters = dataclasses.replace(EXAMPLE, p_factor=0, i_factor=0, output_min=-1023, filter_factor=52429)
+    generator = random.Random(11)
+    samples = [(500, 500 + generator.randint(-8, 8)) for _ in range(2000)]
+
+    def spread(layout: Layout) -> float:
+        outputs = model.run(layout, parameters, samples)
+        mean = sum(outputs) / len(outputs)
+        return (sum((u - mean) ** 2 for u in outputs) / len(outputs)) ** 0.5
+
+    assert spread(filtered) < 0.85 * spread(unfiltered)
+    # A measurement step: the unfiltered D kicks by all of 4·(−10) = −40 counts at once, the filtered
+    # one by 0.8 of it first (floor((−5120·52429) / 2^16) = −4097 in 1/128 counts -> −32).
+    step = [(500, 500)] * 3 + [(500, 510)] * 3
+    assert model.run(unfiltered, parameters, step)[3] == -40
+    assert model.run(filtered, parameters, step)[3] == (-4097 + 64) >> 7 == -32
