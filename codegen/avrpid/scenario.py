@@ -23,7 +23,7 @@ from . import config, factors
 from . import simulation as sim
 from .config import ConfigError
 
-CONTROLLER_TABLES = ("pid", "output", "target")
+CONTROLLER_TABLES = ("pid", "input", "output", "anti_windup", "target")
 
 _PLANT_KEYS: dict[str, tuple[str, ...]] = {
     "first_order": ("gain", "time_constant", "dead_time"),
@@ -125,7 +125,8 @@ def parse(text: str, path: Path) -> Scenario:
     document = config.read_toml(text)
     for key in document:
         if key not in (*CONTROLLER_TABLES, "plant", "scenario", "bounds"):
-            raise ConfigError(key, "unknown key; allowed: pid, output, target, plant, scenario, bounds")
+            allowed = ", ".join((*CONTROLLER_TABLES, "plant", "scenario", "bounds"))
+            raise ConfigError(key, f"unknown key; allowed: {allowed}")
     derived = factors.derive(config.from_document(
         {key: document[key] for key in CONTROLLER_TABLES if key in document}, path.as_posix()))
     period = derived.config.gains.sample_period
