@@ -127,6 +127,9 @@ ERRORS = [
     ("max_i_term excluding the output range", VALID.replace("min = 0", "min = 100") + "max_i_term = 50\n",
      "output.max_i_term", "leaves no integral within the output range"),
     ("input min above max", VALID + "[input]\nmin = 100\nmax = 10\n", "input.min", "must be below input.max"),
+    # b = 0 with Kp = 20000 over the whole int16 input: an integral of 6.6e8 counts.
+    ("integral beyond int32", VALID.replace("kp = 2.0", "kp = 20000.0").replace("td = 0.02", "b = 0"),
+     "input.min", "beyond the 536870912 int32 can hold"),
     ("input beyond int16", VALID + "[input]\nmax = 70000\n", "input.max", "must fit int16"),
     ("unknown MCU", VALID + "[target]\nmcu = \"atmega8\"\n", "target.mcu", "unsupported MCU"),
     ("excessive f_cpu", VALID + "[target]\nf_cpu = 40000000\n", "target.f_cpu", "must be 1..20000000"),

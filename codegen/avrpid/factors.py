@@ -175,6 +175,11 @@ def choose_scaling(config: Config, integral_limits: tuple[int, int]) -> _Candida
 def _unrepresentable(config: Config, integral_limits: tuple[int, int]) -> ConfigError:
     """The most useful error when no scaling represents every gain."""
     everything = _scalings(config, integral_limits)
+    if not everything:
+        span = max(abs(limit) for limit in integral_limits)
+        field = "output.max_i_term" if config.max_i_term is not None else "input.min"
+        return ConfigError(field, f"the integral would need {span} output counts, beyond the {INTEGRAL_LIMIT} "
+                           "int32 can hold; narrow [input] min/max or give output.max_i_term")
     for index, (name, field) in enumerate(zip(("P", "I", "D"), config.term_fields)):
         values = [candidate.factors[index] for candidate in everything if candidate.factors[index].physical]
         if values and all(factor.value > INT16_MAX for factor in values):
