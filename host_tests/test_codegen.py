@@ -55,7 +55,8 @@ def test_golden_header_holds_the_hand_computed_factors() -> None:
                 "PID_INTEGRAL_MIN": "0L", "PID_INTEGRAL_MAX": "33521664L", "PID_OUTPUT_MIN": "0",
                 "PID_OUTPUT_MAX": "1023", "PID_SAMPLE_PERIOD_US": "10000UL", "PID_MAX_SUM_ERROR": "2557L",
                 "PID_ANTI_WINDUP": "PID_ANTI_WINDUP_CLAMP", "PID_SETPOINT_WEIGHT_P": "PID_WEIGHT_ONE",
-                "PID_SETPOINT_WEIGHT_D": "PID_WEIGHT_ZERO", "PID_DERIVATIVE_FILTER": "0", "PID_REVERSE_ACTING": "0"}
+                "PID_SETPOINT_WEIGHT_D": "PID_WEIGHT_ZERO", "PID_DERIVATIVE_FILTER": "0", "PID_REVERSE_ACTING": "0",
+                "PID_INTEGRAL_ACTION": "1", "PID_DERIVATIVE_ACTION": "1"}
     for name, value in expected.items():
         assert re.search(rf"^#define {name} +{value} +/\*", text, re.MULTILINE), name
     assert "(-0.002 %, 14 bits)" in text  # 13107 / 13107.2 − 1

@@ -125,9 +125,11 @@ def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) 
     assert all(row.maximum < reports.AVR221[row.flags].cycles_max for row in required)
     # Issue 3's budgets are all reported against a row of the report.
     assert {(budget.configuration, budget.target) for budget in reports.CYCLE_BUDGETS} <= cycle_rows.keys()
-    # A PI with the derivative off costs no more than the PID.
+    # Compile-time selection: a PI (no D compiled) costs less than the PID, which costs less than
+    # every feature on.
     pi, pid = cycle_rows["PI", "atmega328p -Os asm kernel"], cycle_rows[BUDGET, "atmega328p -Os asm kernel"]
-    assert pi.maximum <= pid.maximum
+    everything = cycle_rows["every feature", "atmega328p -Os asm kernel"]
+    assert pi.maximum < pid.maximum < everything.maximum
 
 
 def test_assembly_kernel_is_used_only_where_there_is_mul(example_header: Path) -> None:

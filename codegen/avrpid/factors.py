@@ -282,6 +282,8 @@ def derive(config: Config) -> Derived:
         setpoint_weight_d=weights.get(structure.setpoint_weight_d, "fraction"),
         derivative_filter=structure.filter_ratio is not None,
         back_calculation=structure.anti_windup == "back-calculation",
+        integral_action=config.gains.ki > 0,
+        derivative_action=config.gains.kd > 0,
     )
     p, i, d = scaling.factors
     extra, warnings = _structure_factors(config, p, d)

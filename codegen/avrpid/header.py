@@ -73,6 +73,10 @@ def _sections(derived: Derived) -> list[tuple[str, list[Macro]]]:
                   f"integral in 1/{1 << layout.integral_shift} output counts"),
         ]),
         ("Structure: what compiles in", [
+            Macro("PID_INTEGRAL_ACTION", str(int(layout.integral_action)),
+                  "integral action" if layout.integral_action else "no integral action: I is not compiled"),
+            Macro("PID_DERIVATIVE_ACTION", str(int(layout.derivative_action)),
+                  "derivative action" if layout.derivative_action else "no derivative action: D is not compiled"),
             Macro("PID_REVERSE_ACTING", str(int(layout.reverse)),
                   "more output lowers the measurement" if layout.reverse else "more output raises the measurement"),
             Macro("PID_SETPOINT_WEIGHT_P", _WEIGHT_MACROS[layout.setpoint_weight_p],
@@ -209,4 +213,6 @@ def read_layout(path: Path) -> Layout:
         setpoint_weight_d=weights[values["PID_SETPOINT_WEIGHT_D"]],  # type: ignore[arg-type]
         derivative_filter=values["PID_DERIVATIVE_FILTER"] == "1",
         back_calculation=values["PID_ANTI_WINDUP"] == "PID_ANTI_WINDUP_BACK_CALCULATION",
+        integral_action=values["PID_INTEGRAL_ACTION"] == "1",
+        derivative_action=values["PID_DERIVATIVE_ACTION"] == "1",
     )

@@ -130,7 +130,8 @@ def layout_of(module: ModuleType) -> Layout:
     return Layout(lib.PID_SUM_SHIFT, lib.PID_P_SHIFT_DOWN, lib.PID_D_SHIFT_DOWN, lib.PID_INTEGRAL_SHIFT_DOWN,
                   bool(lib.PID_REVERSE_ACTING), weights[lib.PID_SETPOINT_WEIGHT_P],
                   weights[lib.PID_SETPOINT_WEIGHT_D], bool(lib.PID_DERIVATIVE_FILTER),
-                  lib.PID_ANTI_WINDUP == lib.PID_ANTI_WINDUP_BACK_CALCULATION)
+                  lib.PID_ANTI_WINDUP == lib.PID_ANTI_WINDUP_BACK_CALCULATION, bool(lib.PID_INTEGRAL_ACTION),
+                  bool(lib.PID_DERIVATIVE_ACTION))
 
 
 class HostPid:

@@ -15,7 +15,7 @@ least 10 significant bits; with F = 7 and no shifts this is AVR221's scaling.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 FACTOR_MAX = 32767
@@ -46,6 +46,8 @@ class Layout:
     setpoint_weight_d: Weight = "zero"  # c
     derivative_filter: bool = False
     back_calculation: bool = False
+    integral_action: bool = True  # False: the I stage is not compiled and i_factor is kept at 0
+    derivative_action: bool = True  # False: the D stage is not compiled and d_factor is kept at 0
 
     def __post_init__(self) -> None:
         if not 0 <= self.sum_shift <= SUM_SHIFT_MAX:
@@ -121,7 +123,12 @@ class Pid:
         self.integral = self._clamp_integral(0)
 
     def _adopt(self, params: PidParams) -> None:
-        self.params = params.normalised()
+        params = params.normalised()
+        if not self.layout.integral_action:
+            params = replace(params, i_factor=0)
+        if not self.layout.derivative_action:
+            params = replace(params, d_factor=0, d_setpoint_factor=0)
+        self.params = params
         shift = self.layout.sum_shift
         half = (1 << shift) >> 1
         self._thresholds = ((self.params.output_min << shift) - half, (self.params.output_max << shift) + half)

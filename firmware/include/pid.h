@@ -52,7 +52,7 @@
 
 #include "pid_config.h"
 
-#if !defined(PID_SUM_SHIFT) || !defined(PID_ANTI_WINDUP)
+#if !defined(PID_SUM_SHIFT) || !defined(PID_ANTI_WINDUP) || !defined(PID_DERIVATIVE_ACTION)
 #error "pid_config.h does not define the avrpid layout macros. Regenerate it with: avrpid gen CONFIG -o pid_config.h"
 #endif
 
@@ -105,8 +105,9 @@ extern "C" {
  */
 typedef struct {
     int16_t p_factor;      /**< Kp scaled, 0..PID_FACTOR_MAX. */
-    int16_t i_factor;      /**< Kp·T/Ti scaled to the integral's units, 0..PID_FACTOR_MAX; 0 disables it. */
-    int16_t d_factor;      /**< Kp·Td/T scaled, 0..PID_FACTOR_MAX; 0 disables derivative action. */
+    int16_t i_factor;      /**< Kp·T/Ti scaled to the integral's units, 0..PID_FACTOR_MAX; 0 without
+                                PID_INTEGRAL_ACTION, whatever is given. */
+    int16_t d_factor;      /**< Kp·Td/T scaled, 0..PID_FACTOR_MAX; 0 without PID_DERIVATIVE_ACTION. */
     int16_t output_min;    /**< Lowest output value. */
     int16_t output_max;    /**< Highest output value, >= output_min. */
     int32_t integral_min;  /**< Lowest integral, in its units; normally output_min in them. */
@@ -156,7 +157,8 @@ typedef struct {
  *        select automatic mode.
  *
  * Normalisation makes every representable ::pid_params_t safe: factors are
- * clamped to their ranges, the integral limits to ±PID_INTEGRAL_LIMIT with
+ * clamped to their ranges (and i_factor, d_factor kept at 0 where the layout
+ * compiles out integral or derivative action), the integral limits to ±PID_INTEGRAL_LIMIT with
  * integral_max >= integral_min, and an output_max below output_min is raised
  * to output_min. The generator never emits such values.
  *

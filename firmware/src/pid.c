@@ -180,7 +180,7 @@ static int32_t kernel_proportional(int16_t p_factor, int16_t setpoint, int16_t m
 }
 #endif
 
-#if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP
+#if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP && PID_INTEGRAL_ACTION
 /* Conditional integration: is e pushing an output that the last step clamped further into its limit? */
 static uint8_t pushes_further(uint8_t flags, int32_t error)
 {
@@ -234,6 +234,7 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
         state->last_measurement = measurement;
         state->flags |= PID_FLAG_HAS_LAST;
     }
+#if PID_DERIVATIVE_ACTION
     /* Differences of int16 values are formed in int32: on AVR, int is 16 bits. */
     derivative = multiply_factor(params->d_factor, (int32_t)state->last_measurement - measurement);
 #if PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ONE
@@ -242,6 +243,9 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
     derivative += multiply_factor(params->d_setpoint_factor, (int32_t)setpoint - state->last_setpoint);
 #endif
     derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_DOWN;
+#else
+    derivative = 0;
+#endif
 #if PID_DERIVATIVE_FILTER
     {
         /* The filter state moves part of the way to the target, so it stays within ±(2^30 − 1). */
@@ -267,6 +271,12 @@ static void adopt(pid_state_t *state, const pid_params_t *params)
     own->p_factor = factor_in_range(params->p_factor);
     own->i_factor = factor_in_range(params->i_factor);
     own->d_factor = factor_in_range(params->d_factor);
+#if !PID_INTEGRAL_ACTION
+    own->i_factor = 0;
+#endif
+#if !PID_DERIVATIVE_ACTION
+    own->d_factor = 0;
+#endif
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
     own->p_setpoint_factor = factor_in_range(params->p_setpoint_factor);
 #endif
@@ -353,9 +363,13 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
         state->flags &= (uint8_t)~PID_FLAG_RETUNE;
     }
     if (state->flags & PID_FLAG_MANUAL) {
+#if PID_DERIVATIVE_ACTION
         int32_t fall = (state->flags & PID_FLAG_HAS_LAST)
                            ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
         int32_t derivative = multiply_factor(params->d_factor, fall) >> PID_D_SHIFT_DOWN;
+#else
+        int32_t derivative = 0;
+#endif
         int32_t limited = limited_sum(kernel_proportional(params->p_factor, setpoint, measurement), derivative);
         /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31. */
         int32_t wanted = state->manual_output * ((int32_t)1 << PID_SUM_SHIFT) - limited;
@@ -422,10 +436,13 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
                                    PID_DECISIVE);
 #if PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
     integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
-#else
+#elif PID_INTEGRAL_ACTION
     integral = pushes_further(state->flags, error) ? state->integral
                                                    : integrate(params, state->integral,
                                                                multiply_factor(params->i_factor, error));
+#else
+    integral = state->integral;
+    (void)error;
 #endif
     /* |limited| <= 2^30 and |integral| <= 2^29: below 2^31. */
     total = limited + (integral >> PID_INTEGRAL_SHIFT_DOWN);
@@ -483,29 +500,36 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
-    /* Both differences span ±65535, so they are formed in int32, never in int. */
-    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
-    int32_t measurement_fall;
-    int32_t increment = multiply_factor(params->i_factor, error);
     int32_t proportional;
-    int32_t derivative;
+    int32_t derivative = 0;
     int32_t integral;
     int32_t total;
 
     if (state->flags & PID_FLAG_SPECIAL) {
         return pid_step_special(state, setpoint, measurement);
     }
+#if PID_DERIVATIVE_ACTION
     /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
-    measurement_fall = (state->flags & PID_FLAG_HAS_LAST)
-                           ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+    derivative = (state->flags & PID_FLAG_HAS_LAST)
+                     ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+    derivative = multiply_factor(params->d_factor, derivative) >> PID_D_SHIFT_DOWN;
+#endif
     state->last_measurement = measurement;
 
-    integral = pushes_further(state->flags, error) ? state->integral : integrate(params, state->integral, increment);
-    state->integral = integral;
+#if PID_INTEGRAL_ACTION
+    {
+        /* Both differences span ±65535, so they are formed in int32, never in int. */
+        int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
+
+        if (!pushes_further(state->flags, error)) {
+            state->integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
+        }
+    }
+#endif
+    integral = state->integral;
     PID_COMPILER_BARRIER();
 
     proportional = kernel_proportional(params->p_factor, setpoint, measurement);
-    derivative = multiply_factor(params->d_factor, measurement_fall) >> PID_D_SHIFT_DOWN;
     /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
     total = limited_sum(proportional, derivative);
     total += integral >> PID_INTEGRAL_SHIFT_DOWN;

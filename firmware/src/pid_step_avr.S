@@ -246,11 +246,13 @@ pid_step:
     push r16
     push r17
 
+#if PID_DERIVATIVE_ACTION
     /* y(n−1) in r25:r24, y itself on the first step so the derivative does not kick; then the history. */
     ldd  r24, Z+LAST_MEASUREMENT
     ldd  r25, Z+LAST_MEASUREMENT+1
     sbrs r1, 0
     movw r24, r20
+#endif
     std  Z+LAST_MEASUREMENT, r20
     std  Z+LAST_MEASUREMENT+1, r21
 
@@ -266,6 +268,7 @@ pid_step:
     sbc  r19, r21
     sbc  r26, r27
 
+#if PID_DERIVATIVE_ACTION
     /* Δy = y(n−1) − y as r23:r25:r24. */
     clr  r23
     sbrc r25, 7
@@ -273,9 +276,12 @@ pid_step:
     sub  r24, r20
     sbc  r25, r21
     sbc  r23, r27
+#endif
 #if PID_REVERSE_ACTING
     NEGATE24 r18, r19, r26
+#if PID_DERIVATIVE_ACTION
     NEGATE24 r24, r25, r23
+#endif
 #endif
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
     /* Proportional on measurement: P multiplies −y (direct) or y (reverse), in r27:r21:r20. */
@@ -288,6 +294,7 @@ pid_step:
 #endif
     clr  zero
 
+#if PID_INTEGRAL_ACTION
     /*
      * Conditional integration: after an output clamped high (flag bit 2), a positive e is not
      * integrated, and after one clamped low (bit 3) a negative e; for a negative e, bit 3 is moved
@@ -326,12 +333,14 @@ pid_step:
     std  Z+INTEGRAL+2, r16
     std  Z+INTEGRAL+3, r17
 12:
+#endif
 
     /* P + D; on signed overflow (V) the true sign is S, and the output is the limit by sign. */
     ldd  FACTOR_LO, Z+P_FACTOR
     ldd  FACTOR_HI, Z+P_FACTOR+1
     MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, P_OPERAND, r14, r15, r16, r17
     SHIFT_DOWN PID_P_SHIFT_DOWN, r14, r15, r16, r17
+#if PID_DERIVATIVE_ACTION
     ldd  r20, Z+D_FACTOR
     ldd  r21, Z+D_FACTOR+1
     MULTIPLY_FACTOR r20, r21, r24, r25, r23, r18, r19, r26, r27
@@ -343,6 +352,7 @@ pid_step:
     brvc 3f
     brlt .Lreturn_min
     rjmp .Lreturn_max
+#endif
 3:  BRANCH_UNLESS_WITHIN_2_30 r17, 4f
 
     /* total = P + D + floor(integral / 2^shift), below 2^31 in magnitude; then clamp and round. */

@@ -26,6 +26,8 @@
 #define PID_INTEGRAL_SHIFT_DOWN        8                     /* integral in 1/32768 output counts */
 
 /* Structure: what compiles in */
+#define PID_INTEGRAL_ACTION            1                     /* integral action */
+#define PID_DERIVATIVE_ACTION          1                     /* derivative action */
 #define PID_REVERSE_ACTING             0                     /* more output raises the measurement */
 #define PID_SETPOINT_WEIGHT_P          PID_WEIGHT_ONE        /* b = 1 */
 #define PID_SETPOINT_WEIGHT_D          PID_WEIGHT_ZERO       /* c = 0, derivative on measurement */
@@ -62,6 +64,12 @@
 #endif
 #if PID_INTEGRAL_MIN > PID_INTEGRAL_MAX || PID_INTEGRAL_MIN < -PID_INTEGRAL_LIMIT || PID_INTEGRAL_MAX > PID_INTEGRAL_LIMIT
 #error "PID_INTEGRAL_MIN/MAX must be ordered and within PID_INTEGRAL_LIMIT: fix [output] in the config and run avrpid gen"
+#endif
+#if PID_INTEGRAL_ACTION == 0 && PID_I_FACTOR != 0
+#error "PID_I_FACTOR must be 0 without PID_INTEGRAL_ACTION: change the config and run avrpid gen"
+#endif
+#if PID_DERIVATIVE_ACTION == 0 && PID_D_FACTOR != 0
+#error "PID_D_FACTOR must be 0 without PID_DERIVATIVE_ACTION: change the config and run avrpid gen"
 #endif
 #if PID_SUM_SHIFT < 0 || PID_SUM_SHIFT > 13 || (PID_P_SHIFT_DOWN != 0 && PID_P_SHIFT_DOWN != 8 && PID_P_SHIFT_DOWN != 16) || (PID_D_SHIFT_DOWN != 0 && PID_D_SHIFT_DOWN != 8 && PID_D_SHIFT_DOWN != 16) || (PID_INTEGRAL_SHIFT_DOWN != 0 && PID_INTEGRAL_SHIFT_DOWN != 8 && PID_INTEGRAL_SHIFT_DOWN != 16)
 #error "the PID_*_SHIFT* scaling is not one avrpid supports: run avrpid gen instead of editing it"
