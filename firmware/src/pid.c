@@ -168,13 +168,14 @@ static int32_t limited_sum(int32_t a, int32_t b)
     }
 }
 
-/* The P term of a kernel layout (b of 0 or 1), exactly: below 2^31 in magnitude. */
-static int32_t kernel_proportional(int16_t p_factor, int16_t setpoint, int16_t measurement)
+/* The P term of a kernel layout (b of 0 or 1) for e = s·(r − y), exactly: below 2^31 in magnitude. */
+static int32_t kernel_proportional(int16_t p_factor, int32_t error, int16_t measurement)
 {
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
-    return multiply_factor(p_factor, PID_DIRECTION((int32_t)setpoint - measurement)) >> PID_P_SHIFT_DOWN;
+    (void)measurement;
+    return multiply_factor(p_factor, error) >> PID_P_SHIFT_DOWN;
 #else
-    (void)setpoint;
+    (void)error;
     return multiply_factor(p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
 #endif
 }
@@ -354,9 +355,11 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 {
     const pid_params_t *params = &state->params;
 
+    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
+
     if (state->flags & PID_FLAG_RETUNE) {
-        int32_t before = kernel_proportional(state->retune_p_factor, setpoint, measurement);
-        int32_t after = kernel_proportional(params->p_factor, setpoint, measurement);
+        int32_t before = kernel_proportional(state->retune_p_factor, error, measurement);
+        int32_t after = kernel_proportional(params->p_factor, error, measurement);
 
         /* |after| < 2^31, so negating it is exact. */
         state->integral = integrate_scaled(params, state->integral, limited_sum(before, -after));
@@ -370,7 +373,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #else
         int32_t derivative = 0;
 #endif
-        int32_t limited = limited_sum(kernel_proportional(params->p_factor, setpoint, measurement), derivative);
+        int32_t limited = limited_sum(kernel_proportional(params->p_factor, error, measurement), derivative);
         /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31. */
         int32_t wanted = state->manual_output * ((int32_t)1 << PID_SUM_SHIFT) - limited;
 
@@ -500,6 +503,8 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
+    /* Both differences span ±65535, so they are formed in int32, never in int. */
+    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
     int32_t proportional;
     int32_t derivative = 0;
     int32_t integral;
@@ -517,19 +522,14 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     state->last_measurement = measurement;
 
 #if PID_INTEGRAL_ACTION
-    {
-        /* Both differences span ±65535, so they are formed in int32, never in int. */
-        int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
-
-        if (!pushes_further(state->flags, error)) {
-            state->integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
-        }
+    if (!pushes_further(state->flags, error)) {
+        state->integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
     }
 #endif
     integral = state->integral;
     PID_COMPILER_BARRIER();
 
-    proportional = kernel_proportional(params->p_factor, setpoint, measurement);
+    proportional = kernel_proportional(params->p_factor, error, measurement);
     /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
     total = limited_sum(proportional, derivative);
     total += integral >> PID_INTEGRAL_SHIFT_DOWN;
