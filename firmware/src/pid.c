@@ -179,6 +179,22 @@ static int32_t kernel_proportional(int16_t p_factor, int32_t error, int16_t meas
     return multiply_factor(p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
 #endif
 }
+
+/* The D term of a kernel layout from the history (0 on the first step), exactly: below 2^31. */
+static int32_t kernel_derivative(const pid_state_t *state, int16_t measurement)
+{
+#if PID_DERIVATIVE_ACTION
+    /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
+    int32_t fall = (state->flags & PID_FLAG_HAS_LAST)
+                       ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+
+    return multiply_factor(state->params.d_factor, fall) >> PID_D_SHIFT_DOWN;
+#else
+    (void)state;
+    (void)measurement;
+    return 0;
+#endif
+}
 #endif
 
 #if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP && PID_INTEGRAL_ACTION
@@ -366,13 +382,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
         state->flags &= (uint8_t)~PID_FLAG_RETUNE;
     }
     if (state->flags & PID_FLAG_MANUAL) {
-#if PID_DERIVATIVE_ACTION
-        int32_t fall = (state->flags & PID_FLAG_HAS_LAST)
-                           ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
-        int32_t derivative = multiply_factor(params->d_factor, fall) >> PID_D_SHIFT_DOWN;
-#else
-        int32_t derivative = 0;
-#endif
+        int32_t derivative = kernel_derivative(state, measurement);
         int32_t limited = limited_sum(kernel_proportional(params->p_factor, error, measurement), derivative);
         /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31. */
         int32_t wanted = state->manual_output * ((int32_t)1 << PID_SUM_SHIFT) - limited;
@@ -506,19 +516,14 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     /* Both differences span ±65535, so they are formed in int32, never in int. */
     int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
     int32_t proportional;
-    int32_t derivative = 0;
+    int32_t derivative;
     int32_t integral;
     int32_t total;
 
     if (state->flags & PID_FLAG_SPECIAL) {
         return pid_step_special(state, setpoint, measurement);
     }
-#if PID_DERIVATIVE_ACTION
-    /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
-    derivative = (state->flags & PID_FLAG_HAS_LAST)
-                     ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
-    derivative = multiply_factor(params->d_factor, derivative) >> PID_D_SHIFT_DOWN;
-#endif
+    derivative = kernel_derivative(state, measurement);
     state->last_measurement = measurement;
 
 #if PID_INTEGRAL_ACTION
