@@ -54,9 +54,9 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
 #: Configurations whose layouts (scaling and features) the bit-exactness tests cover besides the
 #: shipped example: every feature, both directions, each scaling shape.
 LAYOUT_CONFIGS = {path.stem: path for path in sorted((Path(__file__).parent / "configs").glob("*.toml"))}
-#: Where each extra layout runs in simavr: the 328P's shipped path, its portable C, and a core without MUL.
+#: Where each extra layout runs in simavr: the shipped path and the portable C, on the 328P and on a core without MUL.
 LAYOUT_TARGETS = (Target("atmega328p", "-Os"), Target("atmega328p", "-Os", portable_c=True),
-                  Target("attiny85", "-Os"))
+                  Target("attiny85", "-Os"), Target("attiny85", "-Os", portable_c=True))
 
 
 def generated_header(name: str, config: Path) -> Path:

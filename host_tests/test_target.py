@@ -132,7 +132,7 @@ def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) 
     assert pi.maximum < pid.maximum < everything.maximum
 
 
-def test_assembly_kernel_is_used_only_where_there_is_mul(example_header: Path) -> None:
+def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: Path) -> None:
     def step_bytes(target: Target) -> bytes:
         elf = avrbuild.vector_runner(target, example_header)
         listing = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True, check=True).stdout
@@ -145,7 +145,9 @@ def test_assembly_kernel_is_used_only_where_there_is_mul(example_header: Path) -
     assert b"mul\t" in kernel and b"call" not in kernel  # inline MULs, no libgcc helper
     assert step_bytes(Target("atmega328p", "-Os")) == step_bytes(Target("atmega328p", "-O2"))
     assert b"call" in step_bytes(Target("atmega328p", "-Os", portable_c=True))
-    assert b"mul\t" not in step_bytes(Target("attiny85", "-Os"))
+    shift_and_add = step_bytes(Target("attiny85", "-Os"))
+    assert b"mul\t" not in shift_and_add and b"call" not in shift_and_add and b"ror\t" in shift_and_add
+    assert b"call" in step_bytes(Target("attiny85", "-Os", portable_c=True))  # libgcc's __mulsi3
 
 
 def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path) -> None:

@@ -23,7 +23,7 @@ class BuildError(RuntimeError):
     pass
 
 
-MUL_MCUS = {"atmega328p"}  # cores with a hardware multiplier, where pid_step_avr.S is used
+MUL_MCUS = {"atmega328p"}  # cores with a hardware multiplier; pid_step_avr.S runs on these and on the rest
 
 
 @dataclass(frozen=True)
@@ -40,9 +40,8 @@ class Target:
 
     @property
     def path(self) -> str:
-        if self.mcu not in MUL_MCUS:
-            return "C (no MUL)"
-        return "portable C" if self.portable_c else "asm kernel"
+        path = "portable C" if self.portable_c else "asm kernel"
+        return path if self.mcu in MUL_MCUS else f"{path} (no MUL)"
 
     @property
     def label(self) -> str:
@@ -53,14 +52,15 @@ class Target:
         return f"{self.mcu}{self.optimisation.replace('-', '_')}{'_c' if self.portable_c else ''}"
 
 
-#: The builds every report covers: AVR221's reference part at both flags, with the assembly
-#: kernel and with the portable C, and a part without MUL, where only the C exists.
+#: The builds every report covers: AVR221's reference part at both flags and a part without MUL,
+#: each with the assembly kernel and with the portable C.
 REPORT_TARGETS = (
     Target("atmega328p", "-Os"),
     Target("atmega328p", "-O2"),
     Target("atmega328p", "-Os", portable_c=True),
     Target("atmega328p", "-O2", portable_c=True),
     Target("attiny85", "-Os"),
+    Target("attiny85", "-Os", portable_c=True),
 )
 
 

@@ -57,16 +57,16 @@ class CycleBudget:
     gated: bool  # False: reported beside the measurement (met or NOT met), not enforced
 
 
-#: Issue 3's cycle budget, worst case over the cycle workload. None is gated: the asm kernel
-#: (236) and ATtiny85 (1102) miss theirs, and the rest are "report" items in the issue. What is
-#: gated instead: bit-exactness, every build of the budget configuration beating AVR221's worst
-#: case at the same flags, and the byte budget below.
+#: Issue 3's cycle budget, worst case over the cycle workload. Gated: the ATtiny85's shipped path
+#: (the kernel without MUL). Reported, not gated: the 328P kernel misses its 200 (236), and the rest
+#: are "report" items in the issue. Gated besides: bit-exactness, every build of the budget
+#: configuration beating AVR221's worst case at the same flags, and the byte budget below.
 CYCLE_BUDGETS = (
     CycleBudget("PID + limits + clamping", "atmega328p -Os asm kernel", 200, False),
     CycleBudget("PID + limits + clamping", "atmega328p -O2 asm kernel", 200, False),
     CycleBudget("PID + limits + clamping", "atmega328p -Os portable C", 350, False),
     CycleBudget("PID + limits + clamping", "atmega328p -O2 portable C", 350, False),
-    CycleBudget("PID + limits + clamping", "attiny85 -Os C (no MUL)", 700, False),
+    CycleBudget("PID + limits + clamping", "attiny85 -Os asm kernel (no MUL)", 700, True),
     CycleBudget("every feature", "atmega328p -Os asm kernel", 300, False),
 )
 #: pid_step plus the libgcc helpers it pulls in, ATmega328P -Os, for the budget configuration.
@@ -113,7 +113,7 @@ def config_header(config: ReportConfig) -> Path:
 
 
 def _path(target: Target, layout: model.Layout) -> str:
-    if target.mcu in avrbuild.MUL_MCUS and not target.portable_c and layout.runs_assembly_kernel:
+    if not target.portable_c and layout.runs_assembly_kernel:
         return "asm kernel"
     return "C"
 

@@ -59,8 +59,11 @@
 /**
  * 1 when the layout is one that pid_step_avr.S implements: setpoint weight b
  * of 0 or 1, c = 0, no derivative filter and clamping anti-windup. AVR cores
- * with MUL then run the assembly kernel (unless PID_PORTABLE_C is defined);
- * every other build runs the C in pid.c.
+ * then run the assembly kernel (unless PID_PORTABLE_C is defined): with MUL
+ * its products are hardware multiplies, without it (ATtiny85) shift-and-add.
+ * Every other build runs the C in pid.c, as do the reduced AVRtiny cores and
+ * the old ones without MOVW, whose register set and instructions the kernel
+ * does not fit.
  */
 #if PID_SETPOINT_WEIGHT_P != PID_WEIGHT_FRACTION && PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ZERO && \
     !PID_DERIVATIVE_FILTER && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP
@@ -69,7 +72,7 @@
 #define PID_KERNEL_LAYOUT 0
 #endif
 
-#if defined(__AVR_HAVE_MUL__) && !defined(PID_PORTABLE_C) && PID_KERNEL_LAYOUT
+#if defined(__AVR_HAVE_MOVW__) && !defined(__AVR_TINY__) && !defined(PID_PORTABLE_C) && PID_KERNEL_LAYOUT
 #define PID_ASSEMBLY_STEP 1
 #else
 #define PID_ASSEMBLY_STEP 0

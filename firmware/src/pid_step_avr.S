@@ -1,5 +1,5 @@
 /*
- * pid_step_avr.S: pid_step() for AVR cores with a hardware multiplier.
+ * pid_step_avr.S: pid_step() for AVR cores, with or without a hardware multiplier.
  *
  * The same function as the int32 C in pid.c, to the bit: the simavr tests
  * compare both against avrpid.model. It exists for speed, and covers the
@@ -9,7 +9,9 @@
  * nothing at run time. What makes it several times cheaper than avr-gcc's
  * code for the C:
  * - a factor (0..32767) times a 17-bit difference is four MULs plus a sign
- *   fix, inline, where libgcc's __muluhisi3 costs a call and six MULs;
+ *   fix, inline, where libgcc's __muluhisi3 costs a call and six MULs; on a
+ *   core without MUL it is a 16-step shift and add (about 125 cycles) where
+ *   libgcc's 32-step __mulsi3 costs up to twice that;
  * - after the 32-bit P + D addition the V and S flags are the signed overflow
  *   test and the true sign, so no sign-bit arithmetic is needed;
  * - the 8- and 16-bit shifts between the terms' scales are byte moves;
@@ -61,7 +63,8 @@
  * 16×16 product of fh:fl and xh:xl is below 2^31; a negative x is
  * that product minus factor·2^16.
  */
-.macro MULTIPLY_FACTOR fl, fh, xl, xh, xs, p0, p1, p2, p3
+#if defined(__AVR_HAVE_MUL__)
+.macro UNSIGNED_PRODUCT fl, fh, xl, xh, p0, p1, p2, p3
     mul  \fl, \xl
     movw \p0, r0
     mul  \fh, \xh
@@ -74,11 +77,44 @@
     add  \p1, r0
     adc  \p2, r1
     adc  \p3, zero
+.endm
+#else
+/*
+ * Without MUL: shift and add, sixteen steps of at most 7 cycles in four
+ * rounds of four. The factor's copy in p1:p0 is shifted out bit by bit at
+ * the bottom while the product grows in from the top, so no register beyond
+ * the product's is needed; r0 counts the rounds (dec leaves C alone).
+ */
+.macro UNSIGNED_PRODUCT fl, fh, xl, xh, p0, p1, p2, p3
+    movw \p0, \fl
+    ldi  \p3, 4
+    mov  r0, \p3
+    clr  \p3
+    clr  \p2
+    lsr  \p1
+    ror  \p0
+1:
+    .rept 4
+    brcc 2f
+    add  \p2, \xl
+    adc  \p3, \xh
+2:  ror  \p3
+    ror  \p2
+    ror  \p1
+    ror  \p0
+    .endr
+    dec  r0
+    brne 1b
+.endm
+#endif
+
+.macro MULTIPLY_FACTOR fl, fh, xl, xh, xs, p0, p1, p2, p3
+    UNSIGNED_PRODUCT \fl, \fh, \xl, \xh, \p0, \p1, \p2, \p3
     sbrs \xs, 7
-    rjmp 1f
+    rjmp 3f
     sub  \p2, \fl
     sbc  \p3, \fh
-1:
+3:
 .endm
 
 /* x = −x for a 17-bit x = xs:xh:xl (xh and xs in r16..r31); ±65535 and 65536 stay within 17 bits. */
