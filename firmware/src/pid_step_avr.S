@@ -175,6 +175,14 @@
     \rest  \a3, r0
 .endm
 
+/* Signed compare of a3:a2:a1:a0 with b3:b2:b1:b0, for brlt/brge. */
+.macro COMPARE_REGISTERS a0, a1, a2, a3, b0, b1, b2, b3
+    cp   \a0, \b0
+    cpc  \a1, \b1
+    cpc  \a2, \b2
+    cpc  \a3, \b3
+.endm
+
 .macro ADD32 offset, a0, a1, a2, a3
     WITH_INT32 add, adc, \offset, \a0, \a1, \a2, \a3
 .endm
@@ -264,6 +272,21 @@
 #endif
 .endm
 
+/* Store the flags in r18, restore r1 and the saved registers, and return. */
+.macro RETURN
+    std  Z+FLAGS, r18
+    clr  r1
+    pop  r17
+    pop  r16
+    pop  r15
+    pop  r14
+#if SAVED_FACTOR_REGISTERS
+    pop  r13
+    pop  r12
+#endif
+    ret
+.endm
+
     .text
     .global pid_step
     .type   pid_step, @function
@@ -292,26 +315,31 @@ pid_step:
     std  Z+LAST_MEASUREMENT, r20
     std  Z+LAST_MEASUREMENT+1, r21
 
-    /* e = r − y as r26:r19:r18; r27 keeps the measurement's sign byte. */
-    movw r18, r22
-    clr  r26
-    sbrc r23, 7
-    com  r26
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
+    /* The measurement's sign byte, for the P operand below. */
     clr  r27
     sbrc r21, 7
     com  r27
+#endif
+    /*
+     * e = r − y as r26:r19:r18. After a 16-bit signed subtraction S = N ⊕ V is the sign of the
+     * exact difference, so brge decides the sign byte of the 17-bit result.
+     */
+    clr  r26
+    movw r18, r22
     sub  r18, r20
     sbc  r19, r21
-    sbc  r26, r27
-
+    brge 1f
+    com  r26
+1:
 #if PID_DERIVATIVE_ACTION
-    /* Δy = y(n−1) − y as r23:r25:r24. */
+    /* Δy = y(n−1) − y as r23:r25:r24, the same way. */
     clr  r23
-    sbrc r25, 7
-    com  r23
     sub  r24, r20
     sbc  r25, r21
-    sbc  r23, r27
+    brge 1f
+    com  r23
+1:
 #endif
 #if PID_REVERSE_ACTING
     NEGATE24 r18, r19, r26
@@ -348,22 +376,24 @@ pid_step:
     ldd  FACTOR_LO, Z+I_FACTOR
     ldd  FACTOR_HI, Z+I_FACTOR+1
     MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, r18, r19, r26, r14, r15, r16, r17
-    BRANCH_UNLESS_WITHIN_2_30 r17, 5f
-    mov  r1, r17
+    /*
+     * An increment beyond ±2^30 is beyond either limit (|limit| ≤ 2^29), so it skips the addition
+     * and alone decides the clamp below.
+     */
+    bst  r17, 7
+    BRANCH_UNLESS_WITHIN_2_30 r17, 11f
     ADD32 INTEGRAL, r14, r15, r16, r17
-    sbrc r1, 7
-    rjmp 9f
-    COMPARE32 INTEGRAL_MAX, r14, r15, r16, r17
-    brge 6f
-    rjmp 8f
-9:  COMPARE32 INTEGRAL_MIN, r14, r15, r16, r17
+    /* The limit on the increment's side goes to FACTOR and r1:r0, where a clamp is two movw. */
+11: brts 9f
+    LOAD32 INTEGRAL_MAX, FACTOR_LO, FACTOR_HI, r0, r1
+    COMPARE_REGISTERS r14, r15, r16, r17, FACTOR_LO, FACTOR_HI, r0, r1
+    brlt 8f
+    rjmp 10f
+9:  LOAD32 INTEGRAL_MIN, FACTOR_LO, FACTOR_HI, r0, r1
+    COMPARE_REGISTERS r14, r15, r16, r17, FACTOR_LO, FACTOR_HI, r0, r1
     brge 8f
-    rjmp 7f
-5:  sbrs r17, 7
-    rjmp 6f
-7:  LOAD32 INTEGRAL_MIN, r14, r15, r16, r17
-    rjmp 8f
-6:  LOAD32 INTEGRAL_MAX, r14, r15, r16, r17
+10: movw r14, FACTOR_LO
+    movw r16, r0
 8:  std  Z+INTEGRAL, r14
     std  Z+INTEGRAL+1, r15
     std  Z+INTEGRAL+2, r16
@@ -395,20 +425,20 @@ pid_step:
     ADD_INTEGRAL r14, r15, r16, r17, r18, r19
 #if PID_SUM_SHIFT == 7
     /*
-     * AVR221's scaling: q = floor((total + 64) / 128) is bits 7..22, bytes 1 and 2 after one left
-     * shift. It fits int16 exactly when bits 22..30 agree (|total| < 1.5·2^30, so bit 31 agrees with
-     * bit 30 whenever they do); then two 16-bit compares with the limits decide. T keeps the sign.
+     * AVR221's scaling: q = floor((total + 64) / 128) = floor(total / 128) + bit 6 of the total.
+     * After one left shift floor(total / 128) is bytes 1..3, and the second lsl carries bit 6 in.
+     * q fits int16 exactly when its bits 15..23 agree (|total| < 1.5·2^30, so the sign bit agrees
+     * with them whenever they do); then two 16-bit compares with the limits decide. T keeps the sign.
      */
-    ldi  r18, 0x40
-    add  r14, r18
-    adc  r15, zero
-    adc  r16, zero
-    adc  r17, zero
     bst  r17, 7
     lsl  r14
     rol  r15
     rol  r16
     rol  r17
+    lsl  r14
+    adc  r15, zero
+    adc  r16, zero
+    adc  r17, zero
     mov  r0, r16
     lsl  r0
     sbc  r0, r0
@@ -423,13 +453,10 @@ pid_step:
     ldd  r19, Z+OUTPUT_MAX+1
     cp   r18, r15
     cpc  r19, r16
-    brlt .Lreturn_max_loaded
+    brlt 14f
     mov  r24, r15
     mov  r25, r16
     ldi  r18, PID_FLAG_HAS_LAST
-    rjmp .Lreturn
-13: brts .Lreturn_min
-    rjmp .Lreturn_max
 #else
     COMPARE32 TOTAL_BELOW_MIN, r14, r15, r16, r17
     brlt .Lreturn_min
@@ -450,7 +477,17 @@ pid_step:
 #endif
     EXTRACT_OUTPUT r14, r15, r16, r17
     ldi  r18, PID_FLAG_HAS_LAST
-    rjmp .Lreturn
+#endif
+.Lreturn:
+    RETURN
+
+#if PID_SUM_SHIFT == 7
+    /* The output at its maximum costs as much as one within the limits: it gets a return of its own. */
+14: movw r24, r18
+    ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
+    RETURN
+13: brts .Lreturn_min
+    rjmp .Lreturn_max
 #endif
 
 4:  sbrs r17, 7
@@ -465,21 +502,9 @@ pid_step:
 .Lreturn_max:
     ldd  r18, Z+OUTPUT_MAX
     ldd  r19, Z+OUTPUT_MAX+1
-.Lreturn_max_loaded:
     movw r24, r18
     ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
-.Lreturn:
-    std  Z+FLAGS, r18
-    clr  r1
-    pop  r17
-    pop  r16
-    pop  r15
-    pop  r14
-#if SAVED_FACTOR_REGISTERS
-    pop  r13
-    pop  r12
-#endif
-    ret
+    rjmp .Lreturn
 
 .Lspecial:
     /* Manual mode or a pending gain change: the C step, with the arguments untouched and r1 zero again. */
