@@ -58,7 +58,7 @@ class CycleBudget:
 
 
 #: Issue 3's cycle budget, worst case over the cycle workload. Gated: the ATtiny85's shipped path
-#: (the kernel without MUL). Reported, not gated: the 328P kernel misses its 200 (236), and the rest
+#: (the kernel without MUL). Reported, not gated: the 328P kernel misses its 200 (219), and the rest
 #: are "report" items in the issue. Gated besides: bit-exactness, every build of the budget
 #: configuration beating AVR221's worst case at the same flags, and the byte budget below.
 CYCLE_BUDGETS = (
