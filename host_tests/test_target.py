@@ -150,6 +150,31 @@ def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: P
     assert b"call" in step_bytes(Target("attiny85", "-Os", portable_c=True))  # libgcc's __mulsi3
 
 
+CONDITIONAL = ("br", "sbrc", "sbrs", "sbic", "sbis", "cpse")
+KERNEL_CONFIGS = [config for config in reports.REPORT_CONFIGS if config.name in (BUDGET, "PI")]
+
+
+@pytest.mark.parametrize("target", [Target("atmega328p", "-Os"), Target("attiny85", "-Os")], ids=lambda t: t.slug)
+@pytest.mark.parametrize("config", KERNEL_CONFIGS, ids=lambda config: config.path.stem)
+def test_cycle_workload_runs_every_kernel_instruction_and_every_branch_both_ways(
+        target: Target, config: reports.ReportConfig) -> None:
+    """The worst case the cycle report takes is over paths that cover the whole kernel: no instruction
+    it never ran, no branch it took only one way. One manual-mode step adds the hand-over to C."""
+    runner = simavr.VectorRunner(target, reports.config_header(config))
+    assert runner.layout.runs_assembly_kernel
+    runner.log_successors("pid_step")
+    for gain_set, samples in vectors.cycle_workload():
+        runner.run(gain_set.params, samples)
+    runner.set_manual(100)
+    runner.steps([(0, 0)])
+    successors = runner.successors()
+    code = avrbuild.instructions(runner.elf, "pid_step")
+    assert [i.text for i in code if i.address not in successors] == []
+    conditional = [i for i in code if i.text.startswith(CONDITIONAL)]
+    assert len(conditional) > 10
+    assert [i.text for i in conditional if len(successors[i.address]) != 2] == []
+
+
 def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path) -> None:
     elf = avrbuild.demo_app(example_header, Target("atmega328p", "-Os"))
     rows, text = reports.size_report(elf)

@@ -144,6 +144,29 @@ _NO_FALL_THROUGH = {"ret", "reti", "rjmp", "jmp", "ijmp", "eijmp"}
 _CALL = re.compile(r"\b(?:r?call|r?jmp)\s+[^;]*;\s*0x[0-9a-f]+ <([^>+]+)>")
 
 
+@dataclass(frozen=True)
+class Instruction:
+    address: int  # flash byte address
+    size: int  # bytes: 2, or 4 for jmp, call, lds and sts
+    text: str  # mnemonic and operands as avr-objdump prints them
+
+
+def instructions(elf: Path, function: str) -> list[Instruction]:
+    """The disassembly of ``function``, from its label to the next one."""
+    code: list[Instruction] = []
+    inside = False
+    for line in _run(["avr-objdump", "-d", str(elf)]).splitlines():
+        if label := _LABEL.match(line):
+            if inside:
+                break
+            inside = label.group(2) == function
+        elif inside and _INSTRUCTION.match(line):
+            address, encoding, text = line.split("\t", 2)
+            code.append(Instruction(int(address.strip().rstrip(":"), 16), len(encoding.split()),
+                                    " ".join(text.split("\t"))))
+    return code
+
+
 def function_closure(elf: Path, root: str, exclude: frozenset[str] | set[str] = frozenset()) -> dict[str, int]:
     """``root`` and every function it calls or jumps to, transitively, with their byte sizes.
 

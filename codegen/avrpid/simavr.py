@@ -96,6 +96,7 @@ class VectorRunner:
         if self._avr == self._ffi.NULL:
             raise SimulationError(f"libsimavr could not load {elf} as {target.mcu}")
         self._cycles = self._ffi.new("avrpid_call_cycles_t *")
+        self._successors = self._ffi.NULL
         # Let the C runtime initialise RAM before anything is written into it.
         self._check(self._lib.avrpid_sim_run_to(self._avr, self._symbols["main"], _CYCLE_BUDGET_PER_BATCH),
                     "reaching main")
@@ -120,7 +121,7 @@ class VectorRunner:
         self._write(self._symbols["runner_busy"], b"\x01")
         self._check(self._lib.avrpid_sim_run_until_clear(
             self._avr, self._symbols["runner_busy"], self._symbols["pid_step"],
-            _CYCLE_BUDGET_PER_BATCH, self._cycles), "running a batch")
+            _CYCLE_BUDGET_PER_BATCH, self._cycles, self._successors), "running a batch")
         return list(struct.unpack(f"<{count}h", self._read(self._symbols["runner_outputs"], 2 * count)))
 
     def _write_params(self, params: PidParams) -> None:
@@ -162,6 +163,27 @@ class VectorRunner:
         """Outputs of a freshly initialised controller, like avrpid.model.run."""
         self.init(params)
         return self.steps(samples)
+
+    def log_successors(self, function: str) -> None:
+        """From now on, record where each instruction of ``function`` went next (see successors)."""
+        symbol = avrbuild.symbols(self.elf)[function]
+        words = symbol.size // 2
+        log = self._ffi.new("avrpid_successor_log_t *")
+        log.start, log.end = symbol.address, symbol.address + symbol.size
+        # The arrays must live as long as the log: keep them on the Python side.
+        self._successor_arrays = (self._ffi.new("uint32_t[]", words), self._ffi.new("uint32_t[]", words))
+        log.first, log.second = self._successor_arrays
+        self._successors = log
+
+    def successors(self) -> dict[int, set[int]]:
+        """Flash address of each instruction that ran since log_successors → the addresses it went on to."""
+        log = self._successors
+        seen: dict[int, set[int]] = {}
+        for index in range((log.end - log.start) // 2):
+            targets = {int(log.first[index]), int(log.second[index])} - {0}
+            if targets:
+                seen[log.start + 2 * index] = targets
+        return seen
 
     def take_cycles(self) -> CallCycles:
         """Cycle statistics of the pid_step calls since the last take, and restart counting."""

@@ -94,8 +94,24 @@ static void call_timer_after(avrpid_call_timer_t *timer, const avr_t *avr)
     }
 }
 
+static void log_successor(avrpid_successor_log_t *log, uint32_t from, uint32_t to)
+{
+    uint32_t index;
+
+    if (log == NULL || from < log->start || from >= log->end) {
+        return;
+    }
+    index = (from - log->start) / 2;
+    if (log->first[index] == 0) {
+        log->first[index] = to;
+    } else if (log->first[index] != to) {
+        log->second[index] = to;
+    }
+}
+
 int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t function_address,
-                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles)
+                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles,
+                               avrpid_successor_log_t *log)
 {
     avr_cycle_count_t deadline = avr->cycle + cycle_budget;
     avrpid_call_timer_t timer;
@@ -105,10 +121,12 @@ int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t funct
     timer.cycles = *cycles;
     while (avr->data[flag_address] != 0) {
         int state;
+        uint32_t from = avr->pc;
 
         call_timer_before(&timer, avr);
         state = avr_run(avr);
         call_timer_after(&timer, avr);
+        log_successor(log, from, avr->pc);
         if (state == cpu_Done || state == cpu_Crashed) {
             *cycles = timer.cycles;
             return AVRPID_SIM_STOPPED;

@@ -57,9 +57,23 @@ avr_t *avrpid_sim_load(const char *elf_path, const char *mcu, uint32_t frequency
 /* Run until the program counter reaches address (a flash byte address). */
 int avrpid_sim_run_to(avr_t *avr, uint32_t address, uint64_t cycle_budget);
 
+/*
+ * Which instructions of the flash bytes [start, end) ran, and where each went next: for the
+ * instruction at start + 2k, first[k] is the first successor address seen and second[k] a
+ * different one seen later (0: none yet; no code of interest starts at address 0).
+ */
+typedef struct {
+    uint32_t start;
+    uint32_t end;
+    uint32_t *first;
+    uint32_t *second;
+} avrpid_successor_log_t;
+
 /* Run until data[flag_address] is 0, timing each call of the function at function_address
- * (first instruction through ret). Returns AVRPID_SIM_OK, or why it stopped early. */
+ * (first instruction through ret) and, unless log is NULL, logging successors.
+ * Returns AVRPID_SIM_OK, or why it stopped early. */
 int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t function_address,
-                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles);
+                               uint64_t cycle_budget, avrpid_call_cycles_t *cycles,
+                               avrpid_successor_log_t *log);
 
 #endif
