@@ -79,9 +79,11 @@ def cycles(c: Context, check: bool = False) -> None:
     """Print exact simavr cycles per pid_step call for every report configuration and build, also as JSON.
 
     The budget configuration (firmware/config/default.toml: PID, output limits, clamping) runs on
-    ATmega328P -Os/-O2 with the assembly kernel and with the portable C, and on ATtiny85 -Os; the same
-    loop with every feature on, and as a PI, on ATmega328P -Os. With --check, fail unless every build
-    is bit-exact, every gated cycle budget of issue 3 holds, and pid_step with its helpers fits 420 bytes.
+    ATmega328P -Os/-O2 and ATtiny85 -Os, each with the assembly kernel and with the portable C; the
+    same loop with every feature on, and as a PI, on ATmega328P -Os. Kernel rows also give the longest
+    path through the kernel ("bound"). With --check, fail unless every build is bit-exact, the workload
+    runs all of each kernel both ways at every branch, every gated cycle budget of issue 3 holds, and
+    pid_step with its helpers fits 420 bytes.
     """
     rows, text = reports.cycle_report()
     print(text)
@@ -90,7 +92,8 @@ def cycles(c: Context, check: bool = False) -> None:
         failures = reports.budget_failures(rows) + reports.size_failures(size_rows)
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
-        print("cycle check: every build bit-exact; every gated budget met (see the budget column for issue 3's)")
+        print("cycle check: every build bit-exact; every kernel covered; every gated budget met "
+              "(see the budget column for issue 3's)")
 
 
 @task(pre=[check_toolchain])

@@ -150,7 +150,6 @@ def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: P
     assert b"call" in step_bytes(Target("attiny85", "-Os", portable_c=True))  # libgcc's __mulsi3
 
 
-CONDITIONAL = ("br", "sbrc", "sbrs", "sbic", "sbis", "cpse")
 KERNEL_CONFIGS = [config for config in reports.REPORT_CONFIGS if config.name in (BUDGET, "PI")]
 
 
@@ -158,21 +157,36 @@ KERNEL_CONFIGS = [config for config in reports.REPORT_CONFIGS if config.name in 
 @pytest.mark.parametrize("config", KERNEL_CONFIGS, ids=lambda config: config.path.stem)
 def test_cycle_workload_runs_every_kernel_instruction_and_every_branch_both_ways(
         target: Target, config: reports.ReportConfig) -> None:
-    """The worst case the cycle report takes is over paths that cover the whole kernel: no instruction
-    it never ran, no branch it took only one way. One manual-mode step adds the hand-over to C."""
+    """The worst case the cycle report takes is over the whole kernel: no instruction it never ran,
+    no branch it took only one way. One manual-mode step adds the hand-over to C."""
     runner = simavr.VectorRunner(target, reports.config_header(config))
     assert runner.layout.runs_assembly_kernel
     runner.log_successors("pid_step")
     for gain_set, samples in vectors.cycle_workload():
         runner.run(gain_set.params, samples)
+    measured = runner.take_cycles().maximum
     runner.set_manual(100)
     runner.steps([(0, 0)])
-    successors = runner.successors()
-    code = avrbuild.instructions(runner.elf, "pid_step")
-    assert [i.text for i in code if i.address not in successors] == []
-    conditional = [i for i in code if i.text.startswith(CONDITIONAL)]
-    assert len(conditional) > 10
-    assert [i.text for i in conditional if len(successors[i.address]) != 2] == []
+    paths = reports.kernel_paths(runner)
+    assert paths.unexecuted == [] and paths.one_way == []
+    if target.mcu in avrbuild.MUL_MCUS:
+        # No path through the kernel is slower than its longest one, which the workload comes within 2 cycles of.
+        assert paths.bound is not None and measured <= paths.bound <= measured + 2
+    else:
+        assert paths.bound is None  # the shift-and-add loops: no static bound
+
+
+def test_longest_path_follows_the_logged_edges_and_stops_at_ret(example_header: Path) -> None:
+    """Two calls with the same inputs take one path but for the history branch, whose two ways cost
+    the same: the longest path over their edges must add up to exactly the cycles simavr timed."""
+    runner = simavr.VectorRunner(Target("atmega328p", "-Os"), example_header)
+    runner.init(vectors.GAIN_SETS[0].params)
+    runner.log_successors("pid_step")
+    runner.steps([(100, 40), (100, 40)])
+    calls = runner.take_cycles()
+    paths = reports.kernel_paths(runner)
+    assert len(paths.one_way) > 10  # a single path: most branches went one way
+    assert paths.bound == calls.maximum
 
 
 def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path) -> None:

@@ -38,6 +38,7 @@ def build(results: list[ScenarioResult], cycle_rows: list[reports.CycleRow], siz
         size_rows=size_rows,
         anchors=reports.AVR221,
         budget_cell=reports.budget_cell,
+        bound_cell=reports.bound_cell,
         firmware_size=f"Demo firmware {demo_elf.name}: {sections.flash} bytes of flash "
                       f"(text {sections.text}, data {sections.data}), {sections.ram} bytes of static RAM.",
         example_config=example_text,

@@ -89,6 +89,10 @@ class CycleRow:
     maximum: int
     mean: float
     bit_exact: bool  # every output equalled avrpid.model's
+    # The kernel only (None for the C): whether the workload ran all of it and took every branch
+    # both ways, and the longest path through it in cycles (None where it loops: no MUL).
+    kernel_covered: bool | None = None
+    kernel_bound: int | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +136,8 @@ def budget_failures(rows: list[CycleRow]) -> list[str]:
     configuration not faster than AVR221 at the same flags, or a gated budget exceeded."""
     failures = [f"{row.configuration}, {row.target}: outputs differ from avrpid.model"
                 for row in rows if not row.bit_exact]
+    failures += [f"{row.configuration}, {row.target}: the workload leaves part of the kernel unrun or a branch "
+                 f"one way, so its worst case is not the kernel's" for row in rows if row.kernel_covered is False]
     for row in rows:
         if beats_avr221(row) is False:
             failures.append(f"{row.configuration}, {row.target}: max {row.maximum} >= AVR221's "
@@ -148,14 +154,88 @@ def size_failures(rows: list[SizeRow]) -> list[str]:
             and row.with_helpers > SIZE_BUDGET]
 
 
+_CONDITIONAL = ("br", "sbrc", "sbrs", "sbic", "sbis", "cpse")
+
+
+@dataclass(frozen=True)
+class KernelPaths:
+    """What a run covered of pid_step's instructions, and the longest path through them."""
+
+    unexecuted: list[str]  # instructions that never ran
+    one_way: list[str]  # conditional instructions that went only one way
+    bound: int | None  # cycles of the longest path from the entry to ret; None if the code loops
+
+    @property
+    def covered(self) -> bool:
+        return not self.unexecuted and not self.one_way
+
+
+def kernel_paths(runner: simavr.VectorRunner) -> KernelPaths:
+    """Coverage and longest path from the successors ``runner`` logged for pid_step.
+
+    Once every instruction has run and every conditional one has gone both ways, the logged
+    edges are the whole control-flow graph, and each edge's cycles are fixed (AVR timing
+    depends on the path, not on data), so the longest path is a bound on every call. It may
+    combine branch outcomes that no input produces together, so it can exceed the workload's
+    maximum. The hand-over to pid_step_special is not part of the automatic step: only paths
+    that end in pid_step's own ret count.
+    """
+    successors = runner.successors()
+    code = avrbuild.instructions(runner.elf, "pid_step")
+    text = {instruction.address: instruction.text for instruction in code}
+    unexecuted = [instruction.text for instruction in code if instruction.address not in successors]
+    one_way = [instruction.text for instruction in code
+               if instruction.text.startswith(_CONDITIONAL) and len(successors.get(instruction.address, {})) != 2]
+    longest: dict[int, int | None] = {}
+    visiting: set[int] = set()
+
+    def longest_from(address: int) -> int | None:
+        """Cycles from address to ret on the longest path; None if no ret is reachable; raises on a loop."""
+        if address in visiting:
+            raise _Loop
+        if address not in longest:
+            visiting.add(address)
+            candidates = []
+            for following, cycles in successors.get(address, {}).items():
+                if following in text:
+                    rest = longest_from(following)
+                    if rest is not None:
+                        candidates.append(cycles + rest)
+                elif text[address].startswith("ret"):
+                    candidates.append(cycles)
+            visiting.discard(address)
+            longest[address] = max(candidates, default=None)
+        return longest[address]
+
+    try:
+        bound = longest_from(code[0].address)
+    except _Loop:
+        bound = None
+    return KernelPaths(unexecuted, one_way, bound)
+
+
+class _Loop(Exception):
+    pass
+
+
 def measure_cycles(config: ReportConfig, target: Target) -> CycleRow:
     runner = simavr.VectorRunner(target, config_header(config))
+    kernel = _path(target, runner.layout) == "asm kernel"
+    if kernel:
+        runner.log_successors("pid_step")
     bit_exact = True
     for gain_set, samples in vectors.cycle_workload():
         bit_exact &= runner.run(gain_set.params, samples) == model.run(runner.layout, gain_set.params, samples)
     cycles = runner.take_cycles()
+    paths = None
+    if kernel:
+        # One manual step after the timing: it runs the hand-over to C, which the workload does not.
+        runner.set_manual(0)
+        runner.steps([(0, 0)])
+        paths = kernel_paths(runner)
     return CycleRow(config.name, target.label, target.flags, _path(target, runner.layout), cycles.calls,
-                    cycles.minimum, cycles.maximum, round(cycles.mean, 1), bit_exact)
+                    cycles.minimum, cycles.maximum, round(cycles.mean, 1), bit_exact,
+                    paths.covered if paths else None, paths.bound if paths else None)
 
 
 def measure_size(config: ReportConfig, target: Target) -> SizeRow:
@@ -192,17 +272,28 @@ def budget_cell(row: CycleRow) -> str:
     return f"<= {budget.maximum} {met}" + ("" if budget.gated else " (reported)")
 
 
+def bound_cell(row: CycleRow) -> str:
+    """The kernel's longest path; "loops" where it has no static bound, "-" for the C."""
+    if row.kernel_covered is None:
+        return "-"
+    if not row.kernel_covered:
+        return "uncovered"
+    return str(row.kernel_bound) if row.kernel_bound is not None else "loops"
+
+
 def cycle_report() -> tuple[list[CycleRow], str]:
     rows = [measure_cycles(config, target) for config in REPORT_CONFIGS for target in config.targets]
     path = _write_json("cycles.json", rows)
     table = _table(
-        ["configuration", "target", "runs", "calls", "min", "max", "mean", "bit-exact", "budget", "AVR221 min-max"],
+        ["configuration", "target", "runs", "calls", "min", "max", "mean", "bound", "bit-exact", "budget",
+         "AVR221 min-max"],
         [[row.configuration, row.target, row.path, str(row.calls), str(row.minimum), str(row.maximum),
-          f"{row.mean:.1f}", "yes" if row.bit_exact else "NO", budget_cell(row),
+          f"{row.mean:.1f}", bound_cell(row), "yes" if row.bit_exact else "NO", budget_cell(row),
           f"{AVR221[row.flags].cycles_min}-{AVR221[row.flags].cycles_max}"]
          for row in rows],
     )
-    return rows, f"pid_step cycles per call (simavr, first instruction through ret)\n{table}\n-> {path}"
+    return rows, (f"pid_step cycles per call (simavr, first instruction through ret; bound: the kernel's longest "
+                  f"path, every instruction run and every branch taken both ways)\n{table}\n-> {path}")
 
 
 def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:

@@ -171,18 +171,22 @@ class VectorRunner:
         log = self._ffi.new("avrpid_successor_log_t *")
         log.start, log.end = symbol.address, symbol.address + symbol.size
         # The arrays must live as long as the log: keep them on the Python side.
-        self._successor_arrays = (self._ffi.new("uint32_t[]", words), self._ffi.new("uint32_t[]", words))
-        log.first, log.second = self._successor_arrays
+        self._successor_arrays = (self._ffi.new("uint32_t[]", words), self._ffi.new("uint32_t[]", words),
+                                  self._ffi.new("uint8_t[]", words), self._ffi.new("uint8_t[]", words))
+        log.first, log.second, log.first_cycles, log.second_cycles = self._successor_arrays
         self._successors = log
 
-    def successors(self) -> dict[int, set[int]]:
-        """Flash address of each instruction that ran since log_successors → the addresses it went on to."""
+    def successors(self) -> dict[int, dict[int, int]]:
+        """Flash address of each instruction that ran since log_successors → {address it went on to:
+        the cycles it took on the way}."""
         log = self._successors
-        seen: dict[int, set[int]] = {}
+        seen: dict[int, dict[int, int]] = {}
         for index in range((log.end - log.start) // 2):
-            targets = {int(log.first[index]), int(log.second[index])} - {0}
-            if targets:
-                seen[log.start + 2 * index] = targets
+            edges = {int(log.first[index]): int(log.first_cycles[index]),
+                     int(log.second[index]): int(log.second_cycles[index])}
+            edges.pop(0, None)
+            if edges:
+                seen[log.start + 2 * index] = edges
         return seen
 
     def take_cycles(self) -> CallCycles:

@@ -94,7 +94,7 @@ static void call_timer_after(avrpid_call_timer_t *timer, const avr_t *avr)
     }
 }
 
-static void log_successor(avrpid_successor_log_t *log, uint32_t from, uint32_t to)
+static void log_successor(avrpid_successor_log_t *log, uint32_t from, uint32_t to, avr_cycle_count_t cycles)
 {
     uint32_t index;
 
@@ -104,8 +104,10 @@ static void log_successor(avrpid_successor_log_t *log, uint32_t from, uint32_t t
     index = (from - log->start) / 2;
     if (log->first[index] == 0) {
         log->first[index] = to;
+        log->first_cycles[index] = (uint8_t)cycles;
     } else if (log->first[index] != to) {
         log->second[index] = to;
+        log->second_cycles[index] = (uint8_t)cycles;
     }
 }
 
@@ -122,11 +124,12 @@ int avrpid_sim_run_until_clear(avr_t *avr, uint16_t flag_address, uint32_t funct
     while (avr->data[flag_address] != 0) {
         int state;
         uint32_t from = avr->pc;
+        avr_cycle_count_t before = avr->cycle;
 
         call_timer_before(&timer, avr);
         state = avr_run(avr);
         call_timer_after(&timer, avr);
-        log_successor(log, from, avr->pc);
+        log_successor(log, from, avr->pc, avr->cycle - before);
         if (state == cpu_Done || state == cpu_Crashed) {
             *cycles = timer.cycles;
             return AVRPID_SIM_STOPPED;

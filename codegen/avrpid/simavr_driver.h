@@ -58,15 +58,18 @@ avr_t *avrpid_sim_load(const char *elf_path, const char *mcu, uint32_t frequency
 int avrpid_sim_run_to(avr_t *avr, uint32_t address, uint64_t cycle_budget);
 
 /*
- * Which instructions of the flash bytes [start, end) ran, and where each went next: for the
- * instruction at start + 2k, first[k] is the first successor address seen and second[k] a
- * different one seen later (0: none yet; no code of interest starts at address 0).
+ * Which instructions of the flash bytes [start, end) ran, where each went next and in how many
+ * cycles: for the instruction at start + 2k, first[k] is the first successor address seen and
+ * second[k] a different one seen later (0: none yet; no code of interest starts at address 0),
+ * first_cycles[k] and second_cycles[k] the cycles the instruction took on the way there.
  */
 typedef struct {
     uint32_t start;
     uint32_t end;
     uint32_t *first;
     uint32_t *second;
+    uint8_t *first_cycles;
+    uint8_t *second_cycles;
 } avrpid_successor_log_t;
 
 /* Run until data[flag_address] is 0, timing each call of the function at function_address
