@@ -155,25 +155,16 @@ KERNEL_CONFIGS = [config for config in reports.REPORT_CONFIGS if config.name in 
 
 @pytest.mark.parametrize("target", [Target("atmega328p", "-Os"), Target("attiny85", "-Os")], ids=lambda t: t.slug)
 @pytest.mark.parametrize("config", KERNEL_CONFIGS, ids=lambda config: config.path.stem)
-def test_cycle_workload_runs_every_kernel_instruction_and_every_branch_both_ways(
+def test_cycle_workload_covers_the_kernel_and_comes_within_2_cycles_of_its_longest_path(
         target: Target, config: reports.ReportConfig) -> None:
     """The worst case the cycle report takes is over the whole kernel: no instruction it never ran,
-    no branch it took only one way. One manual-mode step adds the hand-over to C."""
-    runner = simavr.VectorRunner(target, reports.config_header(config))
-    assert runner.layout.runs_assembly_kernel
-    runner.log_successors("pid_step")
-    for gain_set, samples in vectors.cycle_workload():
-        runner.run(gain_set.params, samples)
-    measured = runner.take_cycles().maximum
-    runner.set_manual(100)
-    runner.steps([(0, 0)])
-    paths = reports.kernel_paths(runner)
-    assert paths.unexecuted == [] and paths.one_way == []
+    no branch it took only one way; and no path through the kernel is much slower than it."""
+    row = reports.measure_cycles(config, target)
+    assert row.path == "asm kernel" and row.kernel_covered
     if target.mcu in avrbuild.MUL_MCUS:
-        # No path through the kernel is slower than its longest one, which the workload comes within 2 cycles of.
-        assert paths.bound is not None and measured <= paths.bound <= measured + 2
+        assert row.kernel_bound is not None and row.maximum <= row.kernel_bound <= row.maximum + 2
     else:
-        assert paths.bound is None  # the shift-and-add loops: no static bound
+        assert row.kernel_bound is None  # the shift-and-add loops: no static bound
 
 
 def test_longest_path_follows_the_logged_edges_and_stops_at_ret(example_header: Path) -> None:

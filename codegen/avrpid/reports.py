@@ -157,6 +157,10 @@ def size_failures(rows: list[SizeRow]) -> list[str]:
 _CONDITIONAL = ("br", "sbrc", "sbrs", "sbic", "sbis", "cpse")
 
 
+class _Loop(Exception):
+    pass
+
+
 @dataclass(frozen=True)
 class KernelPaths:
     """What a run covered of pid_step's instructions, and the longest path through them."""
@@ -212,10 +216,6 @@ def kernel_paths(runner: simavr.VectorRunner) -> KernelPaths:
     except _Loop:
         bound = None
     return KernelPaths(unexecuted, one_way, bound)
-
-
-class _Loop(Exception):
-    pass
 
 
 def measure_cycles(config: ReportConfig, target: Target) -> CycleRow:

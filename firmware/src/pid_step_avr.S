@@ -15,7 +15,10 @@
  * - after the 32-bit P + D addition the V and S flags are the signed overflow
  *   test and the true sign, so no sign-bit arithmetic is needed;
  * - the 8- and 16-bit shifts between the terms' scales are byte moves;
- * - only four call-saved registers are used.
+ * - the signs of e and Δy come from the subtraction's flags, and the limit
+ *   that clamps the integral is compared in registers, so a clamp is two movw;
+ * - only four call-saved registers are used (six with proportional on
+ *   measurement).
  *
  * Define PID_PORTABLE_C to build the C path on these cores instead.
  *
@@ -24,7 +27,7 @@
  * free; r1 must be zero on return; r14-r17 are saved and restored.
  * Inside: Z = state, e in r26:r19:r18, Δy in r23:r25:r24, r22 = 0,
  * factors in r21:r20 once the measurement is used, products in r17..r14
- * and r27:r26:r19:r18.
+ * and r27:r26:r19:r18, the integral's limit in the factor pair and r1:r0.
  */
 #include "pid.h"
 
@@ -292,7 +295,7 @@
     .type   pid_step, @function
 pid_step:
     movw r30, r24
-    /* The flags live in r1 (the zero register, free until the first MUL) until the integral is formed. */
+    /* The flags live in r1 (the zero register, free until the first MUL) until the conditional-integration test. */
     ldd  r1, Z+FLAGS
     sbrc r1, 1
     rjmp .Lspecial
