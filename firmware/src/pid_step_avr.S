@@ -419,8 +419,10 @@ pid_step:
     adc  r16, r26
     adc  r17, r27
     brvc 3f
-    brlt .Lreturn_min
-    rjmp .Lreturn_max
+    /* Signed overflow: S is the true sign. rjmp, because a branch would not reach in the longest layouts. */
+    brge 15f
+    rjmp .Lreturn_min
+15: rjmp .Lreturn_max
 #endif
 3:  BRANCH_UNLESS_WITHIN_2_30 r17, 4f
 
@@ -484,6 +486,11 @@ pid_step:
 .Lreturn:
     RETURN
 
+    /* |P + D| ≥ 2^30: the limit by its sign. Kept near the test, which a branch must reach. */
+4:  sbrs r17, 7
+    rjmp .Lreturn_max
+    rjmp .Lreturn_min
+
 #if PID_SUM_SHIFT == 7
     /* The output at its maximum costs as much as one within the limits: it gets a return of its own. */
 14: movw r24, r18
@@ -493,8 +500,6 @@ pid_step:
     rjmp .Lreturn_max
 #endif
 
-4:  sbrs r17, 7
-    rjmp .Lreturn_max
 .Lreturn_min:
     ldd  r18, Z+OUTPUT_MIN
     ldd  r19, Z+OUTPUT_MIN+1

@@ -1,0 +1,124 @@
+"""Every sum scaling F = 0..13, each term shift, both directions and both kernel P weights, bit-exact.
+
+The generator picks a layout per configuration, so the configurations under test reach only some of
+the scalings that pid.c and the kernel assemble differently (the output extraction differs with F mod 8
+and F div 8, the terms' byte shifts with 0, 8 or 16). Here the layout is set directly in the header;
+the factors and limits come from random parameter sets, as in the other bit-exactness tests.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+import subprocess
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from avrpid import config, factors, header, host, simavr, vectors
+from avrpid.avrbuild import Target
+from avrpid.model import SUM_SHIFT_MAX, Layout, PidParams
+from avrpid.paths import AVR_LIBRARY_SOURCES, BUILD, INCLUDE
+from conftest import PROFILE, random_steps
+from modes import run_script
+
+SHIFTS = (0, 8, 16)
+#: F = 0..13; over them each term takes each byte shift, and direction and P weight take all four pairs.
+SCALINGS = [Layout(sum_shift=shift, p_shift_down=SHIFTS[shift % 3], d_shift_down=SHIFTS[shift // 3 % 3],
+                   integral_shift_down=SHIFTS[(shift + 1) % 3], reverse=shift % 2 == 1,
+                   setpoint_weight_p="zero" if shift % 4 >= 2 else "one")
+            for shift in range(SUM_SHIFT_MAX + 1)]
+#: The C on the host under UBSan; in simavr the kernel with and without MUL, and the 328P's portable C.
+BUILDS = ("host-ubsan", Target("atmega328p", "-Os"), Target("attiny85", "-Os"),
+          Target("atmega328p", "-Os", portable_c=True))
+PARAMETER_SETS = {"full": 12, "quick": 3}[PROFILE]
+STEPS_PER_SET = 256
+# Any configuration serves: only the layout and integral limits small enough for every F matter.
+_BASE = "[pid]\nsample_period = 1.0\nkp = 1.0\nti = 1.0\ntd = 1.0\n[output]\nmin = 0\nmax = 1\n"
+
+
+def _name(layout: Layout) -> str:
+    direction = "reverse" if layout.reverse else "direct"
+    return (f"F{layout.sum_shift}_p{layout.p_shift_down}_d{layout.d_shift_down}_i{layout.integral_shift_down}"
+            f"_{direction}_b{'0' if layout.setpoint_weight_p == 'zero' else '1'}")
+
+
+def scaling_header(layout: Layout) -> Path:
+    """pid_config.h with ``layout``'s scaling, direction and P weight forced."""
+    derived = factors.derive(config.parse(_BASE, "scaling test"))
+    forced = dataclasses.replace(derived.layout, **{field.name: getattr(layout, field.name)
+                                                    for field in dataclasses.fields(Layout)
+                                                    if field.name not in ("integral_action", "derivative_action")})
+    derived = dataclasses.replace(derived, layout=forced, integral_limits=(0, 1))
+    output = BUILD / "test" / "scalings" / _name(layout) / "pid_config.h"
+    header.write_if_changed(output, header.render(derived, f"# host_tests/test_scalings.py: {_name(layout)}\n"))
+    return output
+
+
+def test_the_scalings_cover_every_shape() -> None:
+    assert sorted(layout.sum_shift for layout in SCALINGS) == list(range(SUM_SHIFT_MAX + 1))
+    for shift in ("p_shift_down", "d_shift_down", "integral_shift_down"):
+        assert {getattr(layout, shift) for layout in SCALINGS} == set(SHIFTS)
+    assert {(layout.reverse, layout.setpoint_weight_p) for layout in SCALINGS} == {
+        (False, "one"), (True, "one"), (False, "zero"), (True, "zero")}
+    assert all(layout.runs_assembly_kernel for layout in SCALINGS)
+
+
+def _fresh_controllers(build: str | Target, config_header: Path) -> Callable[[PidParams], Any]:
+    """A function giving a freshly initialised controller of ``build`` for a parameter set."""
+    if isinstance(build, Target):
+        runner = simavr.VectorRunner(build, config_header)
+
+        def fresh(parameters: PidParams) -> simavr.VectorRunner:
+            runner.init(parameters)
+            return runner
+        return fresh
+    module = host.build(config_header, "ubsan")
+    return lambda parameters: host.HostPid(module, parameters)
+
+
+@pytest.mark.simavr
+@pytest.mark.parametrize("build", BUILDS, ids=lambda build: build if isinstance(build, str) else build.slug)
+@pytest.mark.parametrize("layout", SCALINGS, ids=_name)
+def test_every_scaling_equals_the_model(layout: Layout, build: str | Target) -> None:
+    """Corners and random parameter sets, with mode and gain changes interleaved."""
+    config_header = scaling_header(layout)
+    assert header.read_layout(config_header) == layout
+    fresh = _fresh_controllers(build, config_header)
+    label = f"simavr-{build.slug}-scalings" if isinstance(build, Target) else f"{build}-scalings"
+    generator = random.Random(f"scaling-{_name(layout)}-{label}")
+    cases = [(gain_set.params, vectors.corner_samples()) for gain_set in vectors.GAIN_SETS]
+    cases += [(vectors.random_params(generator), vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET))
+              for _ in range(PARAMETER_SETS)]
+    failures = []
+    for parameters, samples in cases:
+        failures.append(run_script(fresh(parameters), layout, parameters, samples, generator))
+        random_steps[label] += len(samples)
+    assert [failure for failure in failures if failure] == []
+
+
+KERNEL_SOURCE = next(path for path in AVR_LIBRARY_SOURCES if path.suffix == ".S")
+#: The kernel's longest code before the output stage (8-bit shifts take one instruction more than
+#: 16-bit ones, and reverse action with proportional on measurement adds three negations).
+LONGEST = {"p_shift_down": 8, "d_shift_down": 8, "reverse": True, "setpoint_weight_p": "zero"}
+
+
+@pytest.mark.simavr
+@pytest.mark.parametrize("mcu", ["atmega328p", "attiny85"])
+def test_the_kernel_links_at_every_scaling_in_its_longest_form(mcu: str, tmp_path: Path) -> None:
+    """AVR branches reach only ±64 words; the linker says when one does not. Linking the kernel alone
+    is quick enough to try every F with every integral shift, at its longest otherwise."""
+    failures = []
+    for shift in range(SUM_SHIFT_MAX + 1):
+        for integral_shift in SHIFTS:
+            layout = Layout(sum_shift=shift, integral_shift_down=integral_shift, **LONGEST)  # type: ignore[arg-type]
+            config_header = scaling_header(layout)
+            linked = subprocess.run(
+                ["avr-gcc", f"-mmcu={mcu}", "-nostdlib", "-nostartfiles", f"-I{INCLUDE}", f"-I{config_header.parent}",
+                 "-Wl,--defsym,pid_step_special=0", str(KERNEL_SOURCE), "-o", str(tmp_path / "kernel.elf")],
+                capture_output=True, text=True, check=False)
+            if linked.returncode:
+                failures.append(f"{_name(layout)}: {linked.stderr.strip()}")
+    assert failures == []
