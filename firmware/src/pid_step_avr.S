@@ -325,30 +325,39 @@ pid_step:
     com  r27
 #endif
     /*
-     * e = r − y as r26:r19:r18. After a 16-bit signed subtraction S = N ⊕ V is the sign of the
-     * exact difference, so brge decides the sign byte of the 17-bit result.
+     * e = s·(r − y) as r26:r19:r18, with s = −1 for reverse action: the subtraction is simply the
+     * other way round. After a 16-bit signed subtraction S = N ⊕ V is the sign of the exact
+     * difference, so brge decides the sign byte of the 17-bit result.
      */
     clr  r26
+#if PID_REVERSE_ACTING
+    movw r18, r20
+    sub  r18, r22
+    sbc  r19, r23
+#else
     movw r18, r22
     sub  r18, r20
     sbc  r19, r21
+#endif
     brge 1f
     com  r26
 1:
 #if PID_DERIVATIVE_ACTION
-    /* Δy = y(n−1) − y as r23:r25:r24, the same way. */
+    /* Δy = s·(y(n−1) − y) as r23:r25:r24, the same way; reverse forms y − y(n−1) in r23:r22. */
+#if PID_REVERSE_ACTING
+    movw r22, r20
+    sub  r22, r24
+    sbc  r23, r25
+    movw r24, r22
+    ldi  r23, 0           /* unlike clr, ldi leaves S alone */
+#else
     clr  r23
     sub  r24, r20
     sbc  r25, r21
+#endif
     brge 1f
     com  r23
 1:
-#endif
-#if PID_REVERSE_ACTING
-    NEGATE24 r18, r19, r26
-#if PID_DERIVATIVE_ACTION
-    NEGATE24 r24, r25, r23
-#endif
 #endif
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
     /* Proportional on measurement: P multiplies −y (direct) or y (reverse), in r27:r21:r20. */
