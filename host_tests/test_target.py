@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from avrpid import avrbuild, model, reports, simavr, vectors
+from avrpid import avrbuild, config, factors, model, reports, simavr, vectors
 from avrpid.avrbuild import Target
 from avrpid.paths import REPORTS
-from conftest import PROFILE, random_steps
+from conftest import LAYOUT_CONFIGS, PROFILE, random_steps
 from modes import run_script
 
 pytestmark = pytest.mark.simavr
@@ -150,7 +150,11 @@ def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: P
     assert b"call" in step_bytes(Target("attiny85", "-Os", portable_c=True))  # libgcc's __mulsi3
 
 
-KERNEL_CONFIGS = [config for config in reports.REPORT_CONFIGS if config.name in (BUDGET, "PI")]
+#: The report's kernel configurations and every extra layout the kernel runs.
+KERNEL_CONFIGS = [configuration for configuration in (
+    *(report for report in reports.REPORT_CONFIGS if report.name in (BUDGET, "PI")),
+    *(reports.ReportConfig(name, path, ()) for name, path in LAYOUT_CONFIGS.items()),
+) if factors.derive(config.load(configuration.path)).layout.runs_assembly_kernel]
 
 
 @pytest.mark.parametrize("target", [Target("atmega328p", "-Os"), Target("attiny85", "-Os")], ids=lambda t: t.slug)
