@@ -46,12 +46,9 @@ def _name(layout: Layout) -> str:
 
 
 def scaling_header(layout: Layout) -> Path:
-    """pid_config.h with ``layout``'s scaling, direction and P weight forced."""
-    derived = factors.derive(config.parse(_BASE, "scaling test"))
-    forced = dataclasses.replace(derived.layout, **{field.name: getattr(layout, field.name)
-                                                    for field in dataclasses.fields(Layout)
-                                                    if field.name not in ("integral_action", "derivative_action")})
-    derived = dataclasses.replace(derived, layout=forced, integral_limits=(0, 1))
+    """pid_config.h with ``layout`` forced (the base configuration has I and D action, like it)."""
+    derived = dataclasses.replace(factors.derive(config.parse(_BASE, "scaling test")), layout=layout,
+                                  integral_limits=(0, 1))
     output = BUILD / "test" / "scalings" / _name(layout) / "pid_config.h"
     header.write_if_changed(output, header.render(derived, f"# host_tests/test_scalings.py: {_name(layout)}\n"))
     return output
