@@ -40,15 +40,26 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
             session.exitstatus = 1
 
 
+#: Marks the random-step counts of test_scalings.py's layouts, which are set in the header directly.
+SCALING_LABEL = "scaling-"
+
+
 def required_steps(build: str) -> int:
-    other_layout = any(build.endswith(f"-{name}") for name in LAYOUT_CONFIGS)
+    other_layout = SCALING_LABEL in build or any(build.endswith(f"-{name}") for name in LAYOUT_CONFIGS)
     return REQUIRED_LAYOUT_STEPS if other_layout else REQUIRED_RANDOM_STEPS
 
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     if random_steps:
+        named = {build: count for build, count in random_steps.items() if SCALING_LABEL not in build}
+        scalings: dict[str, list[int]] = {}
+        for build, count in random_steps.items():
+            if SCALING_LABEL in build:
+                scalings.setdefault(build.split(f"-{SCALING_LABEL}")[0], []).append(count)
         terminalreporter.write_line("random steps checked against avrpid.model: " + ", ".join(
-            f"{build} {count}" for build, count in sorted(random_steps.items())))
+            [f"{build} {count}" for build, count in sorted(named.items())] +
+            [f"{build} {len(counts)} forced scalings, >= {min(counts)} each"
+             for build, counts in sorted(scalings.items())]))
 
 
 #: Configurations whose layouts (scaling and features) the bit-exactness tests cover besides the

@@ -21,7 +21,7 @@ from avrpid import config, factors, header, host, simavr, vectors
 from avrpid.avrbuild import Target
 from avrpid.model import SUM_SHIFT_MAX, Layout, PidParams
 from avrpid.paths import AVR_LIBRARY_SOURCES, BUILD, INCLUDE
-from conftest import PROFILE, random_steps
+from conftest import PROFILE, SCALING_LABEL, random_steps
 from modes import run_script
 
 SHIFTS = (0, 8, 16)
@@ -33,7 +33,7 @@ SCALINGS = [Layout(sum_shift=shift, p_shift_down=SHIFTS[shift % 3], d_shift_down
 #: The C on the host under UBSan; in simavr the kernel with and without MUL, and the 328P's portable C.
 BUILDS = ("host-ubsan", Target("atmega328p", "-Os"), Target("attiny85", "-Os"),
           Target("atmega328p", "-Os", portable_c=True))
-PARAMETER_SETS = {"full": 12, "quick": 3}[PROFILE]
+PARAMETER_SETS = {"full": 40, "quick": 3}[PROFILE]  # 40 × 256 random steps: a layout's required count
 STEPS_PER_SET = 256
 # Any configuration serves: only the layout and integral limits small enough for every F matter.
 _BASE = "[pid]\nsample_period = 1.0\nkp = 1.0\nti = 1.0\ntd = 1.0\n[output]\nmin = 0\nmax = 1\n"
@@ -84,13 +84,13 @@ def test_every_scaling_equals_the_model(layout: Layout, build: str | Target) -> 
     config_header = scaling_header(layout)
     assert header.read_layout(config_header) == layout
     fresh = _fresh_controllers(build, config_header)
-    label = f"simavr-{build.slug}-scalings" if isinstance(build, Target) else f"{build}-scalings"
-    generator = random.Random(f"scaling-{_name(layout)}-{label}")
-    cases = [(gain_set.params, vectors.corner_samples()) for gain_set in vectors.GAIN_SETS]
-    cases += [(vectors.random_params(generator), vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET))
-              for _ in range(PARAMETER_SETS)]
-    failures = []
-    for parameters, samples in cases:
+    label = f"{f'simavr-{build.slug}' if isinstance(build, Target) else build}-{SCALING_LABEL}{_name(layout)}"
+    generator = random.Random(f"scaling-{label}")
+    failures = [run_script(fresh(gain_set.params), layout, gain_set.params, vectors.corner_samples(), generator)
+                for gain_set in vectors.GAIN_SETS]
+    for _ in range(PARAMETER_SETS):
+        parameters = vectors.random_params(generator)
+        samples = vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET)
         failures.append(run_script(fresh(parameters), layout, parameters, samples, generator))
         random_steps[label] += len(samples)
     assert [failure for failure in failures if failure] == []
