@@ -133,21 +133,25 @@ def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) 
 
 
 def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: Path) -> None:
-    def step_bytes(target: Target) -> bytes:
+    def step_code(target: Target) -> list[str]:
         elf = avrbuild.vector_runner(target, example_header)
-        listing = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True, check=True).stdout
-        body = listing.split("<pid_step>:", 1)[1].split("\n\n", 1)[0]
-        # The instructions, without addresses and encodings: the jump target to the C moves with it.
-        return "\n".join(line.split("\t", 2)[-1].split(";")[0] for line in body.splitlines()
-                         if "\t" in line and "pid_step_special" not in line).encode()
+        # Mnemonics and operands without the disassembler's comments; the jump to the C moves with the code.
+        return [instruction.text.split(";")[0].strip() for instruction in avrbuild.instructions(elf, "pid_step")
+                if "pid_step_special" not in instruction.text]
 
-    kernel = step_bytes(Target("atmega328p", "-Os"))
-    assert b"mul\t" in kernel and b"call" not in kernel  # inline MULs, no libgcc helper
-    assert step_bytes(Target("atmega328p", "-Os")) == step_bytes(Target("atmega328p", "-O2"))
-    assert b"call" in step_bytes(Target("atmega328p", "-Os", portable_c=True))
-    shift_and_add = step_bytes(Target("attiny85", "-Os"))
-    assert b"mul\t" not in shift_and_add and b"call" not in shift_and_add and b"ror\t" in shift_and_add
-    assert b"call" in step_bytes(Target("attiny85", "-Os", portable_c=True))  # libgcc's __mulsi3
+    def mnemonics(code: list[str]) -> set[str]:
+        return {line.split()[0] for line in code}
+
+    def calls(code: list[str]) -> bool:
+        return any(mnemonic.endswith("call") for mnemonic in mnemonics(code))
+
+    kernel = step_code(Target("atmega328p", "-Os"))
+    assert "mul" in mnemonics(kernel) and not calls(kernel)  # inline MULs, no libgcc helper
+    assert kernel == step_code(Target("atmega328p", "-O2"))
+    assert calls(step_code(Target("atmega328p", "-Os", portable_c=True)))
+    shift_and_add = step_code(Target("attiny85", "-Os"))
+    assert "mul" not in mnemonics(shift_and_add) and not calls(shift_and_add) and "ror" in mnemonics(shift_and_add)
+    assert calls(step_code(Target("attiny85", "-Os", portable_c=True)))  # libgcc's __mulsi3
 
 
 #: The report's kernel configurations and every extra layout the kernel runs.
