@@ -123,8 +123,14 @@ def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) 
     required = [row for row in cycle_rows.values() if reports.beats_avr221(row) is not None]
     assert len(required) == len(avrbuild.REPORT_TARGETS) - 1
     assert all(row.maximum < reports.AVR221[row.flags].cycles_max for row in required)
-    # Issue 3's budgets are all reported against a row of the report.
+    # Issue 3's budgets are all reported against a row of the report, and every kernel build of the
+    # budget configuration is gated, by its worst case and, with MUL, by its longest path as well.
     assert {(budget.configuration, budget.target) for budget in reports.CYCLE_BUDGETS} <= cycle_rows.keys()
+    kernel_budgets = [budget for budget in reports.CYCLE_BUDGETS
+                      if budget.configuration == BUDGET and cycle_rows[BUDGET, budget.target].path == "asm kernel"]
+    assert len(kernel_budgets) == 3 and all(budget.gated for budget in kernel_budgets)
+    assert all(cycle_rows[BUDGET, budget.target].kernel_bound <= budget.maximum
+               for budget in kernel_budgets if budget.maximum == 200)
     # Compile-time selection: a PI (no D compiled) costs less than the PID, which costs less than
     # every feature on.
     pi, pid = cycle_rows["PI", "atmega328p -Os asm kernel"], cycle_rows[BUDGET, "atmega328p -Os asm kernel"]
@@ -153,6 +159,17 @@ def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: P
     assert "mul" not in mnemonics(shift_and_add) and not calls(shift_and_add) and "ror" in mnemonics(shift_and_add)
     assert calls(step_code(Target("attiny85", "-Os", portable_c=True)))  # libgcc's __mulsi3
 
+
+
+@pytest.mark.parametrize(("maximum", "bound", "failing"), [(200, 200, False), (199, 201, True), (201, 201, True),
+                                                        (200, None, False)])
+def test_a_gated_budget_fails_on_the_worst_case_or_the_longest_path(maximum: int, bound: int | None,
+                                                                      failing: bool) -> None:
+    row = reports.CycleRow(BUDGET, "atmega328p -Os asm kernel", "atmega328p -Os", "asm kernel", 10, 100, maximum,
+                           150.0, True, True, bound)
+    failures = reports.budget_failures([row])
+    assert bool(failures) == failing
+    assert all("budget 200" in failure for failure in failures)
 
 #: The report's kernel configurations and every extra layout the kernel runs.
 KERNEL_CONFIGS = [configuration for configuration in (

@@ -57,13 +57,14 @@ class CycleBudget:
     gated: bool  # False: reported beside the measurement (met or NOT met), not enforced
 
 
-#: Issue 3's cycle budget, worst case over the cycle workload. Gated: the ATtiny85's shipped path
-#: (the kernel without MUL). Reported, not gated: the 328P kernel misses its 200 (219), and the rest
-#: are "report" items in the issue. Gated besides: bit-exactness, every build of the budget
-#: configuration beating AVR221's worst case at the same flags, and the byte budget below.
+#: Issue 3's cycle budget, worst case over the cycle workload. Gated: the shipped paths, the
+#: kernel on the 328P at both flags and on the ATtiny85 (without MUL). Reported, not gated: the
+#: portable C on the 328P, which misses its 350, and the "report" items of the issue. Gated
+#: besides: bit-exactness, kernel coverage, every build of the budget configuration beating
+#: AVR221's worst case at the same flags, and the byte budget below.
 CYCLE_BUDGETS = (
-    CycleBudget("PID + limits + clamping", "atmega328p -Os asm kernel", 200, False),
-    CycleBudget("PID + limits + clamping", "atmega328p -O2 asm kernel", 200, False),
+    CycleBudget("PID + limits + clamping", "atmega328p -Os asm kernel", 200, True),
+    CycleBudget("PID + limits + clamping", "atmega328p -O2 asm kernel", 200, True),
     CycleBudget("PID + limits + clamping", "atmega328p -Os portable C", 350, False),
     CycleBudget("PID + limits + clamping", "atmega328p -O2 portable C", 350, False),
     CycleBudget("PID + limits + clamping", "attiny85 -Os asm kernel (no MUL)", 700, True),
@@ -132,8 +133,9 @@ def beats_avr221(row: CycleRow) -> bool | None:
 
 
 def budget_failures(rows: list[CycleRow]) -> list[str]:
-    """Why the cycle report fails its gate: a build that is not bit-exact, a build of the budget
-    configuration not faster than AVR221 at the same flags, or a gated budget exceeded."""
+    """Why the cycle report fails its gate: a build that is not bit-exact, a kernel the workload does
+    not cover, a build of the budget configuration not faster than AVR221 at the same flags, or a
+    gated budget exceeded by the workload's worst case or by the kernel's longest path."""
     failures = [f"{row.configuration}, {row.target}: outputs differ from avrpid.model"
                 for row in rows if not row.bit_exact]
     failures += [f"{row.configuration}, {row.target}: the workload leaves part of the kernel unrun or a branch "
@@ -145,6 +147,10 @@ def budget_failures(rows: list[CycleRow]) -> list[str]:
         budget = cycle_budget(row.configuration, row.target)
         if budget and budget.gated and row.maximum > budget.maximum:
             failures.append(f"{row.configuration}, {row.target}: max {row.maximum} > budget {budget.maximum}")
+        # The bound covers every input, not only the workload's: where there is one, it must meet it too.
+        if budget and budget.gated and row.kernel_bound is not None and row.kernel_bound > budget.maximum:
+            failures.append(f"{row.configuration}, {row.target}: longest path {row.kernel_bound} > budget "
+                            f"{budget.maximum}")
     return failures
 
 

@@ -43,6 +43,19 @@ def corner_samples() -> list[Sample]:
     # A big error with the measurement rising as fast as it can: P and D terms of opposite sign.
     samples += [(INT16_MAX, value) for value in range(INT16_MIN, INT16_MAX, 4096)]
     samples += [(0, 0)] * 8
+    samples += _integral_overflow_samples()
+    return samples
+
+
+def _integral_overflow_samples() -> list[Sample]:
+    """Integral plus increment beyond int32, both ways: a full-scale error takes the integral to its
+    limit, a step with a small opposing error and the measurement jumping across the range takes the
+    output off that limit (so conditional integration allows the next step), then a full-scale error
+    again. Which opposing error un-clamps the output depends on the scaling, hence the ladder."""
+    samples: list[Sample] = []
+    for opposing in (0, 16, 256, 4096, 8192):
+        samples += [(INT16_MAX, INT16_MIN), (INT16_MAX - opposing, INT16_MAX), (INT16_MAX, INT16_MIN)]
+        samples += [(INT16_MIN, INT16_MAX), (INT16_MIN + opposing, INT16_MIN), (INT16_MIN, INT16_MAX)]
     return samples
 
 

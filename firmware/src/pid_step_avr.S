@@ -12,22 +12,28 @@
  *   fix, inline, where libgcc's __muluhisi3 costs a call and six MULs; on a
  *   core without MUL it is a 16-step shift and add (about 125 cycles) where
  *   libgcc's 32-step __mulsi3 costs up to twice that;
- * - after the 32-bit P + D addition the V and S flags are the signed overflow
- *   test and the true sign, so no sign-bit arithmetic is needed;
+ * - the sign of a difference is the S flag of its 16-bit subtraction. MUL
+ *   and MOVW leave S alone, so the product that follows the subtraction
+ *   tests it directly; the error's sign is kept in T for its two products;
+ * - D is formed first and P added to it, so the integral, once clamped and
+ *   stored, is still in registers for the sum, and the flags of the 32-bit
+ *   additions are the overflow tests (V, with the true sign in S);
+ * - the rounding half, and for the 1/128 scaling a 2^22 offset that makes
+ *   "the output fits int16" one test of the top bits, are a single
+ *   subtraction of a constant;
  * - the 8- and 16-bit shifts between the terms' scales are byte moves;
- * - the signs of e and Δy come from the subtraction's flags, and the limit
- *   that clamps the integral is compared in registers, so a clamp is two movw;
- * - only four call-saved registers are used (six with proportional on
- *   measurement).
+ * - only three call-saved registers are used (five with proportional on
+ *   measurement, one more on a core without MUL).
  *
  * Define PID_PORTABLE_C to build the C path on these cores instead.
  *
  * Register use (avr-gcc ABI): r25:r24 state, r23:r22 setpoint,
  * r21:r20 measurement in; r25:r24 result out; r18-r27, r30, r31 and r0 are
- * free; r1 must be zero on return; r14-r17 are saved and restored.
- * Inside: Z = state, e in r26:r19:r18, Δy in r23:r25:r24, r22 = 0,
- * factors in r21:r20 once the measurement is used, products in r17..r14
- * and r27:r26:r19:r18, the integral's limit in the factor pair and r1:r0.
+ * free; r1 must be zero on return; the registers SAVE pushes are restored.
+ * Inside: Z = state, e in r23:r22 (its sign in T), Δy in r25:r24, the D
+ * product and then the sum in A = r27:r26:r19:r18, the P product and then
+ * the integral in B = r17:r16:r25:r24, factors in r21:r20, the integral's
+ * limit in r23:r20, zero in r15.
  */
 #include "pid.h"
 
@@ -47,31 +53,69 @@
 #define LAST_MEASUREMENT 30
 #define FLAGS            36
 
-#define zero r22
+/* The status register's I/O address and its S (sign) bit, as in avr-libc's <avr/io.h>. */
+#define SREG_ADDRESS 0x3F
+#define SREG_S       4
+
+#define zero r15
 
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
-/* Proportional on measurement keeps −y in r27:r21:r20 through the I stage, so factors go to r13:r12. */
-#define FACTOR_LO r12
-#define FACTOR_HI r13
-#define SAVED_FACTOR_REGISTERS 1
+/* Proportional on measurement keeps y in r21:r20 through the D product: the factors go elsewhere. */
+#define D_FACTOR_LO r16
+#define D_FACTOR_HI r17
+#define P_FACTOR_LO r12
+#define P_FACTOR_HI r13
+#define SAVES_P_FACTOR 1
 #else
-#define FACTOR_LO r20
-#define FACTOR_HI r21
-#define SAVED_FACTOR_REGISTERS 0
+#define D_FACTOR_LO r20
+#define D_FACTOR_HI r21
+#define P_FACTOR_LO r20
+#define P_FACTOR_HI r21
+#define SAVES_P_FACTOR 0
+#endif
+
+#if defined(__AVR_HAVE_MUL__)
+#define SAVES_SIGN 0
+#else
+/* The shift-and-add loop changes S, so a difference's sign is copied out of SREG into r14 first. */
+#define SAVES_SIGN 1
+#define SIGN_COPY r14
 #endif
 
 /*
  * p3:p2:p1:p0 = factor × x, exactly, for a factor fh:fl in 0..32767 and a
- * 17-bit signed x = xs:xh:xl whose top byte xs is 0x00 or 0xFF. The unsigned
- * 16×16 product of fh:fl and xh:xl is below 2^31; a negative x is
- * that product minus factor·2^16.
+ * 17-bit signed x whose low 16 bits are xh:xl. The unsigned 16×16 product of
+ * fh:fl and xh:xl is below 2^31; a negative x is that product minus
+ * factor·2^16, modulo 2^32 in any order. sign says where x's sign is:
+ * S, the S flag still intact from x's subtraction (MUL cores: nothing before
+ * the fix changes it); T, the T flag; reg, bit `bit` of register `reg`; or none: the caller
+ * makes the fix.
  */
+.macro SUBTRACT_FACTOR_IF_NEGATIVE sign, reg, bit, fl, fh, p2, p3
+    .ifnc \sign, none
+    .ifc \sign, S
+    brge 3f
+    .endif
+    .ifc \sign, T
+    brtc 3f
+    .endif
+    .ifc \sign, reg
+    sbrs \reg, \bit
+    rjmp 3f
+    .endif
+    sub  \p2, \fl
+    sbc  \p3, \fh
+3:
+    .endif
+.endm
+
 #if defined(__AVR_HAVE_MUL__)
-.macro UNSIGNED_PRODUCT fl, fh, xl, xh, p0, p1, p2, p3
+.macro MULTIPLY fl, fh, xl, xh, p0, p1, p2, p3, sign, reg=r0, bit=0
     mul  \fl, \xl
     movw \p0, r0
     mul  \fh, \xh
     movw \p2, r0
+    SUBTRACT_FACTOR_IF_NEGATIVE \sign, \reg, \bit, \fl, \fh, \p2, \p3
     mul  \fl, \xh
     add  \p1, r0
     adc  \p2, r1
@@ -88,7 +132,7 @@
  * the bottom while the product grows in from the top, so no register beyond
  * the product's is needed; r0 counts the rounds (dec leaves C alone).
  */
-.macro UNSIGNED_PRODUCT fl, fh, xl, xh, p0, p1, p2, p3
+.macro MULTIPLY fl, fh, xl, xh, p0, p1, p2, p3, sign, reg=r0, bit=0
     movw \p0, \fl
     ldi  \p3, 4
     mov  r0, \p3
@@ -108,26 +152,21 @@
     .endr
     dec  r0
     brne 1b
+    SUBTRACT_FACTOR_IF_NEGATIVE \sign, \reg, \bit, \fl, \fh, \p2, \p3
 .endm
 #endif
 
-.macro MULTIPLY_FACTOR fl, fh, xl, xh, xs, p0, p1, p2, p3
-    UNSIGNED_PRODUCT \fl, \fh, \xl, \xh, \p0, \p1, \p2, \p3
-    sbrs \xs, 7
-    rjmp 3f
-    sub  \p2, \fl
-    sbc  \p3, \fh
-3:
+/* A difference's sign, for MULTIPLY: the S flag on MUL cores, else its copy in SIGN_COPY. */
+#if SAVES_SIGN
+#define DIFFERENCE_SIGN reg, SIGN_COPY, SREG_S
+.macro KEEP_DIFFERENCE_SIGN
+    in   SIGN_COPY, SREG_ADDRESS
 .endm
-
-/* x = −x for a 17-bit x = xs:xh:xl (xh and xs in r16..r31); ±65535 and 65536 stay within 17 bits. */
-.macro NEGATE24 xl, xh, xs
-    com  \xs
-    com  \xh
-    neg  \xl
-    sbci \xh, 0xFF
-    sbci \xs, 0xFF
+#else
+#define DIFFERENCE_SIGN S
+.macro KEEP_DIFFERENCE_SIGN
 .endm
+#endif
 
 /* p3:p2:p1:p0 = floor(p / 2^bits) for bits 0, 8 or 16: the byte moves of an arithmetic shift. */
 .macro SHIFT_DOWN bits, p0, p1, p2, p3
@@ -154,16 +193,6 @@
 .endm
 
 /*
- * Branch to label unless the int32 with top byte top is within [−2^30, 2^30), that is unless
- * bits 31 and 30 agree: lsl leaves V = N ⊕ C = bit 30 ⊕ bit 31. Clobbers r0.
- */
-.macro BRANCH_UNLESS_WITHIN_2_30 top, label
-    mov  r0, \top
-    lsl  r0
-    brvs \label
-.endm
-
-/*
  * first/rest applied byte by byte, low to high, to a3:a2:a1:a0 and the int32 at Z+offset:
  * add/adc adds it, cp/cpc compares with it (signed, from the flags). ldd leaves the flags alone.
  */
@@ -178,14 +207,6 @@
     \rest  \a3, r0
 .endm
 
-/* Signed compare of a3:a2:a1:a0 with b3:b2:b1:b0, for brlt/brge. */
-.macro COMPARE_REGISTERS a0, a1, a2, a3, b0, b1, b2, b3
-    cp   \a0, \b0
-    cpc  \a1, \b1
-    cpc  \a2, \b2
-    cpc  \a3, \b3
-.endm
-
 .macro ADD32 offset, a0, a1, a2, a3
     WITH_INT32 add, adc, \offset, \a0, \a1, \a2, \a3
 .endm
@@ -194,31 +215,20 @@
     WITH_INT32 cp, cpc, \offset, \a0, \a1, \a2, \a3
 .endm
 
-/* a3:a2:a1:a0 += floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN), read from the state; clobbers t and sign. */
-.macro ADD_INTEGRAL a0, a1, a2, a3, t, sign
-#if PID_INTEGRAL_SHIFT_DOWN == 0
-    ADD32 INTEGRAL, \a0, \a1, \a2, \a3
-#else
-    /* The dropped bytes are replaced by copies of the sign, formed before the carry chain starts. */
-    ldd  \t, Z+INTEGRAL+3
-    clr  \sign
-    sbrc \t, 7
-    com  \sign
-#if PID_INTEGRAL_SHIFT_DOWN == 8
-    ldd  r0, Z+INTEGRAL+1
-    add  \a0, r0
-    ldd  r0, Z+INTEGRAL+2
-    adc  \a1, r0
-    adc  \a2, \t
-    adc  \a3, \sign
-#else
-    ldd  r0, Z+INTEGRAL+2
-    add  \a0, r0
-    adc  \a1, \t
-    adc  \a2, \sign
-    adc  \a3, \sign
-#endif
-#endif
+/* Signed compare of a3:a2:a1:a0 with b3:b2:b1:b0, for brlt/brge. */
+.macro COMPARE_REGISTERS a0, a1, a2, a3, b0, b1, b2, b3
+    cp   \a0, \b0
+    cpc  \a1, \b1
+    cpc  \a2, \b2
+    cpc  \a3, \b3
+.endm
+
+/* a3:a2:a1:a0 += constant (r16..r31 only), by subtracting its negation; V is the signed overflow. */
+.macro ADD_CONSTANT constant, a0, a1, a2, a3
+    subi \a0, lo8(-(\constant))
+    sbci \a1, hi8(-(\constant))
+    sbci \a2, hlo8(-(\constant))
+    sbci \a3, hhi8(-(\constant))
 .endm
 
 /*
@@ -275,6 +285,19 @@
 #endif
 .endm
 
+.macro SAVE
+#if SAVES_P_FACTOR
+    push r12
+    push r13
+#endif
+#if SAVES_SIGN
+    push r14
+#endif
+    push r15
+    push r16
+    push r17
+.endm
+
 /* Store the flags in r18, restore r1 and the saved registers, and return. */
 .macro RETURN
     std  Z+FLAGS, r18
@@ -282,31 +305,46 @@
     pop  r17
     pop  r16
     pop  r15
+#if SAVES_SIGN
     pop  r14
-#if SAVED_FACTOR_REGISTERS
+#endif
+#if SAVES_P_FACTOR
     pop  r13
     pop  r12
 #endif
     ret
 .endm
 
+/*
+ * The sum is A + floor(integral / 2^s) + K, with s = PID_INTEGRAL_SHIFT_DOWN. For s > 0 the
+ * shifted integral goes in as u = floor(integral / 2^s) + 2^(31−s): its top bit flipped, so it is
+ * non-negative and needs no sign extension, and K takes the 2^(31−s) back. For the 1/128 scaling
+ * K also holds the rounding half and a 2^22 offset: then q + 2^15 is bits 7..22 of the sum, and q
+ * fits int16 exactly when bits 23..31 are clear.
+ */
+#if PID_INTEGRAL_SHIFT_DOWN == 0
+#define INTEGRAL_OFFSET 0
+#else
+#define INTEGRAL_OFFSET (1 << (31 - PID_INTEGRAL_SHIFT_DOWN))
+#endif
+#if PID_SUM_SHIFT == 7
+#define SUM_CONSTANT ((1 << 6) + (1 << 22) - INTEGRAL_OFFSET)
+#else
+#define SUM_CONSTANT (-INTEGRAL_OFFSET)
+#endif
+
     .text
     .global pid_step
     .type   pid_step, @function
 pid_step:
     movw r30, r24
-    /* The flags live in r1 (the zero register, free until the first MUL) until the conditional-integration test. */
+    /* The flags live in r1 (the zero register, free until the first MUL) while the history is read. */
     ldd  r1, Z+FLAGS
     sbrc r1, 1
     rjmp .Lspecial
-#if SAVED_FACTOR_REGISTERS
-    push r12
-    push r13
-#endif
-    push r14
-    push r15
-    push r16
-    push r17
+    SAVE
+    /* Before the subtractions: clr changes S. */
+    clr  zero
 
 #if PID_DERIVATIVE_ACTION
     /* y(n−1) in r25:r24, y itself on the first step so the derivative does not kick; then the history. */
@@ -318,57 +356,84 @@ pid_step:
     std  Z+LAST_MEASUREMENT, r20
     std  Z+LAST_MEASUREMENT+1, r21
 
-#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
-    /* The measurement's sign byte, for the P operand below. */
-    clr  r27
-    sbrc r21, 7
-    com  r27
-#endif
+#if PID_INTEGRAL_ACTION || PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
     /*
-     * e = s·(r − y) as r26:r19:r18, with s = −1 for reverse action: the subtraction is simply the
-     * other way round. After a 16-bit signed subtraction S = N ⊕ V is the sign of the exact
-     * difference, so brge decides the sign byte of the 17-bit result.
+     * e = s·(r − y) in r23:r22, with s = −1 for reverse action: the subtraction the other way round.
+     * After a 16-bit signed subtraction S = N ⊕ V is the sign of the exact 17-bit difference; T keeps it.
      */
-    clr  r26
 #if PID_REVERSE_ACTING
-    movw r18, r20
-    sub  r18, r22
-    sbc  r19, r23
-#else
-    movw r18, r22
-    sub  r18, r20
-    sbc  r19, r21
-#endif
-    brge 1f
-    com  r26
-1:
-#if PID_DERIVATIVE_ACTION
-    /* Δy = s·(y(n−1) − y) as r23:r25:r24, the same way; reverse forms y − y(n−1) in r23:r22. */
-#if PID_REVERSE_ACTING
+    movw r0, r22
     movw r22, r20
-    sub  r22, r24
-    sbc  r23, r25
-    movw r24, r22
-    ldi  r23, 0           /* unlike clr, ldi leaves S alone */
+    sub  r22, r0
+    sbc  r23, r1
 #else
-    clr  r23
+    sub  r22, r20
+    sbc  r23, r21
+#endif
+    in   r0, SREG_ADDRESS
+    bst  r0, SREG_S
+#endif
+
+#if PID_DERIVATIVE_ACTION
+    /* Δy = s·(y(n−1) − y) in r25:r24, its sign in S for the product right after. */
+#if PID_REVERSE_ACTING
+    movw r0, r24
+    movw r24, r20
+    sub  r24, r0
+    sbc  r25, r1
+#else
     sub  r24, r20
     sbc  r25, r21
 #endif
-    brge 1f
-    com  r23
-1:
-#endif
-#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO
-    /* Proportional on measurement: P multiplies −y (direct) or y (reverse), in r27:r21:r20. */
-#if !PID_REVERSE_ACTING
-    NEGATE24 r20, r21, r27
-#endif
-#define P_OPERAND r20, r21, r27
+    KEEP_DIFFERENCE_SIGN
+    ldd  D_FACTOR_LO, Z+D_FACTOR
+    ldd  D_FACTOR_HI, Z+D_FACTOR+1
+    MULTIPLY D_FACTOR_LO, D_FACTOR_HI, r24, r25, r18, r19, r26, r27, DIFFERENCE_SIGN
+    SHIFT_DOWN PID_D_SHIFT_DOWN, r18, r19, r26, r27
+#define P_PRODUCT r24, r25, r16, r17
 #else
-#define P_OPERAND r18, r19, r26
+#define P_PRODUCT r18, r19, r26, r27
 #endif
-    clr  zero
+
+    /* The P product: of e (b = 1), of −y (proportional on measurement, direct) or of y (reverse). */
+    ldd  P_FACTOR_LO, Z+P_FACTOR
+    ldd  P_FACTOR_HI, Z+P_FACTOR+1
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
+    MULTIPLY P_FACTOR_LO, P_FACTOR_HI, r22, r23, P_PRODUCT, T
+#elif PID_REVERSE_ACTING
+    MULTIPLY P_FACTOR_LO, P_FACTOR_HI, r20, r21, P_PRODUCT, reg, r21, 7
+#else
+    /* −y = 0 − y as a 16-bit subtraction, so S is its true sign; clr leaves neg's borrow in C. */
+    neg  r20
+    clr  r0
+    sbc  r0, r21
+    mov  r21, r0
+    KEEP_DIFFERENCE_SIGN
+    MULTIPLY P_FACTOR_LO, P_FACTOR_HI, r20, r21, P_PRODUCT, DIFFERENCE_SIGN
+#endif
+    SHIFT_DOWN PID_P_SHIFT_DOWN, P_PRODUCT
+
+#if PID_DERIVATIVE_ACTION
+    /* A = P + D, each below 2^31 in magnitude. */
+    add  r18, r24
+    adc  r19, r25
+    adc  r26, r16
+    adc  r27, r17
+    brvs 2f
+#endif
+    /*
+     * A beyond ±2^30 outweighs any integral (|integral| ≤ 2^29), so a top byte of 0x40 or 0xC0
+     * stands for it, and from here on no sum overflows. lsl leaves V = bit 31 ⊕ bit 30 and C the
+     * sign; after a signed overflow of P + D (V above), C is its true sign as well: two
+     * non-negative operands never carry out, two negative ones always do. ror puts C on top of 0x40.
+     */
+    mov  r0, r27
+    lsl  r0
+    brvc 3f
+2:  ldi  r27, 0x81
+    ror  r27
+3:
+.Lsum_formed:
 
 #if PID_INTEGRAL_ACTION
     /*
@@ -376,150 +441,134 @@ pid_step:
      * integrated, and after one clamped low (bit 3) a negative e; for a negative e, bit 3 is moved
      * to bit 2, so one test decides. e = 0 integrates nothing either way.
      */
-    sbrc r26, 7
-    lsr  r1
-    sbrc r1, 2
-    rjmp 12f
+    ldd  r0, Z+FLAGS
+    brtc 1f
+    lsr  r0
+1:  sbrc r0, 2
+    rjmp .Lhold
 
     /*
-     * integral = clamp(integral + I·e, min, max); an increment outside ±2^30 goes to the limit by its
-     * sign. The old integral is within the limits, so only the limit on the increment's side can be crossed.
+     * B = clamp(integral + I·e, min, max). The old integral is within the limits (|limit| ≤ 2^29)
+     * and |I·e| < 2^31, so only the limit on the increment's side (T) can be crossed, and a sum that
+     * overflows (V, which ldd leaves alone) is beyond it. One branch on T takes each side to its own
+     * sign fix, addition and limit.
      */
-    ldd  FACTOR_LO, Z+I_FACTOR
-    ldd  FACTOR_HI, Z+I_FACTOR+1
-    MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, r18, r19, r26, r14, r15, r16, r17
-    /*
-     * An increment beyond ±2^30 is beyond either limit (|limit| ≤ 2^29), so it skips the addition
-     * and alone decides the clamp below.
-     */
-    bst  r17, 7
-    BRANCH_UNLESS_WITHIN_2_30 r17, 11f
-    ADD32 INTEGRAL, r14, r15, r16, r17
-    /* The limit on the increment's side goes to FACTOR and r1:r0, where a clamp is two movw. */
-11: brts 9f
-    LOAD32 INTEGRAL_MAX, FACTOR_LO, FACTOR_HI, r0, r1
-    COMPARE_REGISTERS r14, r15, r16, r17, FACTOR_LO, FACTOR_HI, r0, r1
+    ldd  r20, Z+I_FACTOR
+    ldd  r21, Z+I_FACTOR+1
+    MULTIPLY r20, r21, r22, r23, r24, r25, r16, r17, none
+    brts 9f
+    ADD32 INTEGRAL, r24, r25, r16, r17
+    LOAD32 INTEGRAL_MAX, r20, r21, r22, r23
+    brvs 10f
+    COMPARE_REGISTERS r24, r25, r16, r17, r20, r21, r22, r23
     brlt 8f
     rjmp 10f
-9:  LOAD32 INTEGRAL_MIN, FACTOR_LO, FACTOR_HI, r0, r1
-    COMPARE_REGISTERS r14, r15, r16, r17, FACTOR_LO, FACTOR_HI, r0, r1
+
+    /* No integration: B = the integral. Out of line, within the branch's reach. */
+.Lhold:
+    LOAD32 INTEGRAL, r24, r25, r16, r17
+    rjmp .Lintegral_formed
+
+9:  sub  r16, r20
+    sbc  r17, r21
+    ADD32 INTEGRAL, r24, r25, r16, r17
+    LOAD32 INTEGRAL_MIN, r20, r21, r22, r23
+    brvs 10f
+    COMPARE_REGISTERS r24, r25, r16, r17, r20, r21, r22, r23
     brge 8f
-10: movw r14, FACTOR_LO
-    movw r16, r0
-8:  std  Z+INTEGRAL, r14
-    std  Z+INTEGRAL+1, r15
+10: movw r24, r20
+    movw r16, r22
+8:  std  Z+INTEGRAL, r24
+    std  Z+INTEGRAL+1, r25
     std  Z+INTEGRAL+2, r16
     std  Z+INTEGRAL+3, r17
-12:
+#else
+    LOAD32 INTEGRAL, r24, r25, r16, r17
+#endif
+.Lintegral_formed:
+
+    /* The sum: A + K + the shifted integral (see SUM_CONSTANT), below 2^31 in magnitude. */
+#if SUM_CONSTANT != 0
+    ADD_CONSTANT SUM_CONSTANT, r18, r19, r26, r27
+#endif
+#if PID_INTEGRAL_SHIFT_DOWN == 0
+    add  r18, r24
+    adc  r19, r25
+    adc  r26, r16
+    adc  r27, r17
+#elif PID_INTEGRAL_SHIFT_DOWN == 8
+    subi r17, 0x80
+    add  r18, r25
+    adc  r19, r16
+    adc  r26, r17
+    adc  r27, zero
+#else
+    subi r17, 0x80
+    add  r18, r16
+    adc  r19, r17
+    adc  r26, zero
+    adc  r27, zero
 #endif
 
-    /* P + D; on signed overflow (V) the true sign is S, and the output is the limit by sign. */
-    ldd  FACTOR_LO, Z+P_FACTOR
-    ldd  FACTOR_HI, Z+P_FACTOR+1
-    MULTIPLY_FACTOR FACTOR_LO, FACTOR_HI, P_OPERAND, r14, r15, r16, r17
-    SHIFT_DOWN PID_P_SHIFT_DOWN, r14, r15, r16, r17
-#if PID_DERIVATIVE_ACTION
-    ldd  r20, Z+D_FACTOR
-    ldd  r21, Z+D_FACTOR+1
-    MULTIPLY_FACTOR r20, r21, r24, r25, r23, r18, r19, r26, r27
-    SHIFT_DOWN PID_D_SHIFT_DOWN, r18, r19, r26, r27
-    add  r14, r18
-    adc  r15, r19
-    adc  r16, r26
-    adc  r17, r27
-    brvc 3f
-    /* Signed overflow: S is the true sign. rjmp, because a branch would not reach in the longest layouts. */
-    brge 15f
-    rjmp .Lreturn_min
-15: rjmp .Lreturn_max
-#endif
-3:  BRANCH_UNLESS_WITHIN_2_30 r17, 4f
-
-    /* total = P + D + floor(integral / 2^shift), below 2^31 in magnitude; then clamp and round. */
-    ADD_INTEGRAL r14, r15, r16, r17, r18, r19
 #if PID_SUM_SHIFT == 7
     /*
-     * AVR221's scaling: q = floor((total + 64) / 128) = floor(total / 128) + bit 6 of the total.
-     * After one left shift floor(total / 128) is bytes 1..3, and the second lsl carries bit 6 in.
-     * q fits int16 exactly when its bits 15..23 agree (|total| < 1.5·2^30, so the sign bit agrees
-     * with them whenever they do); then two 16-bit compares with the limits decide. T keeps the sign.
+     * After one left shift, bytes 1..3 are bits 7..30 of the sum and C is bit 31: the output fits
+     * when all of them are clear (Z from rol), is below it when C is set, above it otherwise.
+     * Then the output is r26:r19 less the 2^15 offset, and two 16-bit compares decide the limits.
      */
-    bst  r17, 7
-    lsl  r14
-    rol  r15
-    rol  r16
-    rol  r17
-    lsl  r14
-    adc  r15, zero
-    adc  r16, zero
-    adc  r17, zero
-    mov  r0, r16
-    lsl  r0
-    sbc  r0, r0
-    cp   r0, r17
-    brne 13f
-    ldd  r18, Z+OUTPUT_MIN
-    ldd  r19, Z+OUTPUT_MIN+1
-    cp   r15, r18
-    cpc  r16, r19
+    lsl  r18
+    rol  r19
+    rol  r26
+    rol  r27
+    brcs .Lreturn_min
+    brne .Lreturn_max
+    subi r26, 0x80
+    ldd  r20, Z+OUTPUT_MIN
+    ldd  r21, Z+OUTPUT_MIN+1
+    cp   r19, r20
+    cpc  r26, r21
     brlt .Lreturn_min_loaded
-    ldd  r18, Z+OUTPUT_MAX
-    ldd  r19, Z+OUTPUT_MAX+1
-    cp   r18, r15
-    cpc  r19, r16
+    ldd  r20, Z+OUTPUT_MAX
+    ldd  r21, Z+OUTPUT_MAX+1
+    cp   r20, r19
+    cpc  r21, r26
     brlt 14f
-    mov  r24, r15
-    mov  r25, r16
+    mov  r24, r19
+    mov  r25, r26
     ldi  r18, PID_FLAG_HAS_LAST
 #else
-    COMPARE32 TOTAL_BELOW_MIN, r14, r15, r16, r17
+    COMPARE32 TOTAL_BELOW_MIN, r18, r19, r26, r27
     brlt .Lreturn_min
-    COMPARE32 TOTAL_ABOVE_MAX, r14, r15, r16, r17
+    COMPARE32 TOTAL_ABOVE_MAX, r18, r19, r26, r27
     brge .Lreturn_max
 #if PID_SUM_SHIFT > 0
     /* + 2^(F−1): round half up. The total is below the upper threshold, so nothing overflows. */
-    ldi  r18, lo8(1 << (PID_SUM_SHIFT - 1))
-    add  r14, r18
-#if PID_SUM_SHIFT > 8
-    ldi  r18, hi8(1 << (PID_SUM_SHIFT - 1))
-    adc  r15, r18
-#else
-    adc  r15, zero
+    ADD_CONSTANT (1 << (PID_SUM_SHIFT - 1)), r18, r19, r26, r27
 #endif
-    adc  r16, zero
-    adc  r17, zero
-#endif
-    EXTRACT_OUTPUT r14, r15, r16, r17
+    EXTRACT_OUTPUT r18, r19, r26, r27
     ldi  r18, PID_FLAG_HAS_LAST
 #endif
 .Lreturn:
     RETURN
 
-    /* |P + D| ≥ 2^30: the limit by its sign. Kept near the test, which a branch must reach. */
-4:  sbrs r17, 7
-    rjmp .Lreturn_max
-    rjmp .Lreturn_min
-
 #if PID_SUM_SHIFT == 7
     /* The output at its maximum costs as much as one within the limits: it gets a return of its own. */
-14: movw r24, r18
+14: movw r24, r20
     ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
     RETURN
-13: brts .Lreturn_min
-    rjmp .Lreturn_max
 #endif
 
 .Lreturn_min:
-    ldd  r18, Z+OUTPUT_MIN
-    ldd  r19, Z+OUTPUT_MIN+1
+    ldd  r20, Z+OUTPUT_MIN
+    ldd  r21, Z+OUTPUT_MIN+1
 .Lreturn_min_loaded:
-    movw r24, r18
+    movw r24, r20
     ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN
     rjmp .Lreturn
 .Lreturn_max:
-    ldd  r18, Z+OUTPUT_MAX
-    ldd  r19, Z+OUTPUT_MAX+1
-    movw r24, r18
+    ldd  r20, Z+OUTPUT_MAX
+    ldd  r21, Z+OUTPUT_MAX+1
+    movw r24, r20
     ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
     rjmp .Lreturn
 
