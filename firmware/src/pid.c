@@ -15,16 +15,31 @@
 /*
  * Two implementation-defined behaviours are relied on, and they hold on every
  * gcc and clang target: >> of a negative value is an arithmetic shift, and an
- * unsigned value beyond a signed type's range converts modulo 2^N (scale_up
- * only). Compile failure here is better than a silently different result.
+ * unsigned value beyond a signed type's range converts modulo 2^N (scale_up and
+ * the kernel layouts' 16×16-bit products and output). Compile failure here is
+ * better than a silently different result.
  */
 typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64_t)-256 >> 7) == -2 &&
-                                           (int32_t)(uint32_t)0xFFFFFFFFu == -1 ? 1 : -1];
+                                           (int32_t)(uint32_t)0xFFFFFFFFu == -1 &&
+                                           (int16_t)(uint16_t)0xFFFFu == -1 ? 1 : -1];
 
 #if PID_REVERSE_ACTING
 #define PID_DIRECTION(value) (-(value))
 #else
 #define PID_DIRECTION(value) (value)
+#endif
+
+/*
+ * The C pid_step's helpers are inlined where gcc would otherwise call them: there a call costs more
+ * than the body. Where the assembly kernel is pid_step, only the mode-change step uses them, and
+ * size matters more: one copy of each.
+ */
+#if defined(__GNUC__) && !PID_ASSEMBLY_STEP
+#define PID_STEP_INLINE __attribute__((always_inline)) inline
+#elif defined(__GNUC__)
+#define PID_STEP_INLINE __attribute__((noinline))
+#else
+#define PID_STEP_INLINE
 #endif
 
 #define PID_HALF_STEP (((int32_t)1 << PID_SUM_SHIFT) >> 1)
@@ -91,6 +106,7 @@ static int32_t clamp_integral(const pid_state_t *state, int32_t value)
     return clamp_int32(value, state->params.integral_min, state->params.integral_max);
 }
 
+#if !PID_KERNEL_LAYOUT
 /*
  * factor·value for factor 0..32767 and |value| <= 65535: below 2^31, so exact.
  * The zero-extended factor lets avr-gcc use its 16×32 helper (__muluhisi3)
@@ -100,6 +116,7 @@ static int32_t multiply_factor(int16_t factor, int32_t value)
 {
     return (int32_t)(uint16_t)factor * value;
 }
+#endif
 
 /* Top byte of a two's complement int32: its sign and the seven bits below. */
 static uint8_t top_byte(uint32_t value)
@@ -124,6 +141,24 @@ static int32_t integrate(const pid_params_t *params, int32_t integral, int32_t i
     }
     return (increment < 0) ? params->integral_min : params->integral_max;
 }
+
+#if PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP && PID_INTEGRAL_ACTION
+/*
+ * integrate() for an integral already within the limits: only the limit on the increment's side can
+ * be crossed, so one limit is read and compared, not two.
+ */
+static int32_t integrate_within(const pid_params_t *params, int32_t integral, int32_t increment)
+{
+    if (!within_2_30(increment)) {
+        return (increment < 0) ? params->integral_min : params->integral_max;
+    }
+    integral += increment;
+    if (increment < 0) {
+        return (integral < params->integral_min) ? params->integral_min : integral;
+    }
+    return (integral > params->integral_max) ? params->integral_max : integral;
+}
+#endif
 
 /*
  * clamp(integral + value·2^PID_INTEGRAL_SHIFT_DOWN, limits) for |value| <= 2^30: a shifted value of
@@ -150,7 +185,7 @@ static int32_t integrate_scaled(const pid_params_t *params, int32_t integral, in
 
 #if PID_KERNEL_LAYOUT
 /* clamp(a + b, ±2^30) for any int32 a and b, exactly: a wrapped sum that lost its sign is beyond it. */
-static int32_t limited_sum(int32_t a, int32_t b)
+PID_STEP_INLINE static int32_t limited_sum(int32_t a, int32_t b)
 {
     uint32_t sum = (uint32_t)a + (uint32_t)b;
 
@@ -168,27 +203,65 @@ static int32_t limited_sum(int32_t a, int32_t b)
     }
 }
 
+/*
+ * A difference of two int16 values as the kernel holds it: its low 16 bits, wrapped, and its sign,
+ * the 17th bit. avr-gcc multiplies a genuine 16-bit operand with four MULs (__umulhisi3), where the
+ * low half of an int32 would take its 16×32 helper with six.
+ */
+typedef struct {
+    uint16_t low;
+    uint8_t negative;
+} pid_difference_t;
+
+/* s·(minuend − subtrahend), with s = −1 for reverse action: the subtraction the other way round. */
+PID_STEP_INLINE static pid_difference_t directed_difference(int16_t minuend, int16_t subtrahend)
+{
+    pid_difference_t difference;
+
+#if PID_REVERSE_ACTING
+    difference.low = (uint16_t)((uint16_t)subtrahend - (uint16_t)minuend);
+    difference.negative = (uint8_t)(subtrahend < minuend);
+#else
+    difference.low = (uint16_t)((uint16_t)minuend - (uint16_t)subtrahend);
+    difference.negative = (uint8_t)(minuend < subtrahend);
+#endif
+    return difference;
+}
+
+/*
+ * factor·difference for a factor 0..32767, exactly (below 2^31): a negative difference is its low
+ * bits minus 2^16, so the product is the unsigned one minus factor·2^16, modulo 2^32.
+ */
+PID_STEP_INLINE static int32_t multiply_difference(int16_t factor, pid_difference_t difference)
+{
+    uint32_t product = (uint32_t)(uint16_t)factor * difference.low;
+
+    if (difference.negative) {
+        product -= (uint32_t)(uint16_t)factor << 16;
+    }
+    return (int32_t)product;
+}
+
 /* The P term of a kernel layout (b of 0 or 1) for e = s·(r − y), exactly: below 2^31 in magnitude. */
-static int32_t kernel_proportional(int16_t p_factor, int32_t error, int16_t measurement)
+PID_STEP_INLINE static int32_t kernel_proportional(int16_t p_factor, pid_difference_t error, int16_t measurement)
 {
 #if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE
     (void)measurement;
-    return multiply_factor(p_factor, error) >> PID_P_SHIFT_DOWN;
+    return multiply_difference(p_factor, error) >> PID_P_SHIFT_DOWN;
 #else
     (void)error;
-    return multiply_factor(p_factor, PID_DIRECTION(-(int32_t)measurement)) >> PID_P_SHIFT_DOWN;
+    return multiply_difference(p_factor, directed_difference(0, measurement)) >> PID_P_SHIFT_DOWN;
 #endif
 }
 
 /* The D term of a kernel layout from the history (0 on the first step), exactly: below 2^31. */
-static int32_t kernel_derivative(const pid_state_t *state, int16_t measurement)
+PID_STEP_INLINE static int32_t kernel_derivative(const pid_state_t *state, int16_t measurement)
 {
 #if PID_DERIVATIVE_ACTION
     /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
-    int32_t fall = (state->flags & PID_FLAG_HAS_LAST)
-                       ? PID_DIRECTION((int32_t)state->last_measurement - measurement) : 0;
+    int16_t last = (state->flags & PID_FLAG_HAS_LAST) ? state->last_measurement : measurement;
 
-    return multiply_factor(state->params.d_factor, fall) >> PID_D_SHIFT_DOWN;
+    return multiply_difference(state->params.d_factor, directed_difference(last, measurement)) >> PID_D_SHIFT_DOWN;
 #else
     (void)state;
     (void)measurement;
@@ -198,11 +271,22 @@ static int32_t kernel_derivative(const pid_state_t *state, int16_t measurement)
 #endif
 
 #if !PID_ASSEMBLY_STEP && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP && PID_INTEGRAL_ACTION
+#if PID_KERNEL_LAYOUT
+/*
+ * Conditional integration: is e pushing an output that the last step clamped further into its
+ * limit? e = 0 counts as positive here, which changes nothing: it would integrate nothing.
+ */
+static uint8_t pushes_further(uint8_t flags, pid_difference_t error)
+{
+    return (uint8_t)(flags & (error.negative ? PID_FLAG_BELOW_MIN : PID_FLAG_ABOVE_MAX));
+}
+#else
 /* Conditional integration: is e pushing an output that the last step clamped further into its limit? */
 static uint8_t pushes_further(uint8_t flags, int32_t error)
 {
     return (uint8_t)(((flags & PID_FLAG_ABOVE_MAX) && error > 0) || ((flags & PID_FLAG_BELOW_MIN) && error < 0));
 }
+#endif
 #endif
 
 #if !PID_KERNEL_LAYOUT
@@ -371,7 +455,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 {
     const pid_params_t *params = &state->params;
 
-    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
+    pid_difference_t error = directed_difference(setpoint, measurement);
 
     if (state->flags & PID_FLAG_RETUNE) {
         int32_t before = kernel_proportional(state->retune_p_factor, error, measurement);
@@ -488,9 +572,9 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 #elif !PID_ASSEMBLY_STEP
 
 /*
- * Stops gcc from carrying values loaded before this point past it. Without it,
- * avr-gcc keeps the 32-bit integral limits live through the P and D
- * multiplies and spills them to the stack. It changes no result.
+ * Stops gcc from carrying values loaded before this point past it: values that
+ * are cheaper to read again from the state than to keep in saved registers
+ * through a multiply. It changes no result.
  */
 #if defined(__GNUC__)
 #define PID_COMPILER_BARRIER() __asm__ __volatile__("" ::: "memory")
@@ -513,50 +597,77 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
-    /* Both differences span ±65535, so they are formed in int32, never in int. */
-    int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
-    int32_t proportional;
-    int32_t derivative;
+    pid_difference_t error;
+    int32_t sum;
     int32_t integral;
-    int32_t total;
 
     if (state->flags & PID_FLAG_SPECIAL) {
         return pid_step_special(state, setpoint, measurement);
     }
-    derivative = kernel_derivative(state, measurement);
+    /*
+     * The differences and the history first, so no input lives through a multiply; then D, and P
+     * added to it, as the kernel does: only that sum and the error live through the next product,
+     * and the clamped integral goes straight into the total.
+     */
+    error = directed_difference(setpoint, measurement);
+    sum = kernel_derivative(state, measurement);
     state->last_measurement = measurement;
-
+    /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
+    sum = limited_sum(kernel_proportional(params->p_factor, error, measurement), sum);
+    /* The flags and the integral are read again here rather than kept in saved registers. */
+    PID_COMPILER_BARRIER();
+    integral = state->integral;
 #if PID_INTEGRAL_ACTION
     if (!pushes_further(state->flags, error)) {
-        state->integral = integrate(params, state->integral, multiply_factor(params->i_factor, error));
+        integral = integrate_within(params, integral, multiply_difference(params->i_factor, error));
+        state->integral = integral;
     }
 #endif
-    integral = state->integral;
     PID_COMPILER_BARRIER();
-
-    proportional = kernel_proportional(params->p_factor, error, measurement);
-    /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
-    total = limited_sum(proportional, derivative);
-    total += integral >> PID_INTEGRAL_SHIFT_DOWN;
+    sum += integral >> PID_INTEGRAL_SHIFT_DOWN;
     /* The flags note a clamped output for the next step's conditional integration. */
-    if (total < state->total_below_min) {
-        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
-        return params->output_min;
+#if PID_SUM_SHIFT == 7
+    {
+        /*
+         * As the kernel does it: with the rounding half and 2^22 added, q + 2^15 is bits 7..22 of
+         * the sum, and q fits int16 exactly when that sum lies in [0, 2^23); then two 16-bit
+         * compares with the limits decide. |sum| <= 1.5·2^30, so nothing overflows.
+         */
+        uint32_t offset = (uint32_t)sum + (((uint32_t)1 << 22) + PID_HALF_STEP);
+        int16_t output;
+
+        if ((int32_t)offset < 0) {
+            goto below_min;
+        }
+        if (offset >= ((uint32_t)1 << 23)) {
+            goto above_max;
+        }
+        /* floor(offset / 128) as floor(·/256)·2 plus bit 7: avr-gcc shifts by 8 with byte moves. */
+        output = (int16_t)(uint16_t)((uint16_t)((uint16_t)(offset >> 8) * 2u + ((uint8_t)offset >> 7)) ^ 0x8000u);
+        if (output < params->output_min) {
+            goto below_min;
+        }
+        if (output > params->output_max) {
+            goto above_max;
+        }
+        state->flags = PID_FLAG_HAS_LAST;
+        return output;
     }
-    if (total >= state->total_above_max) {
-        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
-        return params->output_max;
+#else
+    if (sum < state->total_below_min) {
+        goto below_min;
+    }
+    if (sum >= state->total_above_max) {
+        goto above_max;
     }
     state->flags = PID_FLAG_HAS_LAST;
-    total += PID_HALF_STEP;
-#if PID_SUM_SHIFT == 7
-    /*
-     * floor(total / 128) is formed as floor(·/256)·2 plus bit 7, because
-     * avr-gcc turns a 32-bit >> 7 into a seven-pass loop but >> 8 into byte moves.
-     */
-    return (int16_t)((int16_t)(total >> 8) * 2 + ((uint8_t)total >> 7));
-#else
-    return (int16_t)(total >> PID_SUM_SHIFT);
+    return (int16_t)((sum + PID_HALF_STEP) >> PID_SUM_SHIFT);
 #endif
+below_min:
+    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;
+    return params->output_min;
+above_max:
+    state->flags = PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX;
+    return params->output_max;
 }
 #endif /* PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */
