@@ -37,7 +37,8 @@ _EXTREMES = (INT16_MIN, INT16_MIN + 1, -1, 0, 1, INT16_MAX - 1, INT16_MAX)
 
 
 def corner_samples() -> list[Sample]:
-    """Every pair of extreme values, then long saturation both ways, then cancelling P and D."""
+    """Every pair of extreme values, then long saturation both ways, cancelling P and D, and an integral
+    plus increment beyond int32 both ways."""
     samples = [(setpoint, measurement) for setpoint in _EXTREMES for measurement in _EXTREMES]
     samples += [(INT16_MAX, INT16_MIN)] * 40 + [(INT16_MIN, INT16_MAX)] * 40
     # A big error with the measurement rising as fast as it can: P and D terms of opposite sign.

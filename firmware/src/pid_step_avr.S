@@ -16,11 +16,14 @@
  *   and MOVW leave S alone, so the product that follows the subtraction
  *   tests it directly; the error's sign is kept in T for its two products;
  * - D is formed first and P added to it, so the integral, once clamped and
- *   stored, is still in registers for the sum, and the flags of the 32-bit
- *   additions are the overflow tests (V, with the true sign in S);
- * - the rounding half, and for the 1/128 scaling a 2^22 offset that makes
- *   "the output fits int16" one test of the top bits, are a single
- *   subtraction of a constant;
+ *   stored, is still in registers for the sum; the flags of the 32-bit
+ *   additions are the overflow tests (V; after P + D, C is the true sign);
+ * - P + D is brought within ±2^30 once, so nothing after it can overflow;
+ *   the rounding half, the shifted integral's offset and, for the 1/128
+ *   scaling, a 2^22 offset that makes "the output fits int16" one test of
+ *   the top bits are a single constant;
+ * - one branch on the error's sign takes the integral to its own sign fix,
+ *   addition and limit;
  * - the 8- and 16-bit shifts between the terms' scales are byte moves;
  * - only three call-saved registers are used (five with proportional on
  *   measurement, one more on a core without MUL).
