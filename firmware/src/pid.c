@@ -58,8 +58,6 @@ PID_REQUIRE_OFFSET(pid_params_t, output_max, 8);
 PID_REQUIRE_OFFSET(pid_params_t, integral_min, 10);
 PID_REQUIRE_OFFSET(pid_params_t, integral_max, 14);
 PID_REQUIRE_OFFSET(pid_state_t, integral, 18);
-PID_REQUIRE_OFFSET(pid_state_t, total_below_min, 22);
-PID_REQUIRE_OFFSET(pid_state_t, total_above_max, 26);
 PID_REQUIRE_OFFSET(pid_state_t, last_measurement, 30);
 PID_REQUIRE_OFFSET(pid_state_t, manual_output, 32);
 PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, 34);

@@ -51,8 +51,6 @@
 #define INTEGRAL_MIN     10
 #define INTEGRAL_MAX     14
 #define INTEGRAL         18
-#define TOTAL_BELOW_MIN  22
-#define TOTAL_ABOVE_MAX  26
 #define LAST_MEASUREMENT 30
 #define FLAGS            36
 
@@ -195,27 +193,16 @@
     ldd  \d3, Z+\offset+3
 .endm
 
-/*
- * first/rest applied byte by byte, low to high, to a3:a2:a1:a0 and the int32 at Z+offset:
- * add/adc adds it, cp/cpc compares with it (signed, from the flags). ldd leaves the flags alone.
- */
-.macro WITH_INT32 first, rest, offset, a0, a1, a2, a3
-    ldd  r0, Z+\offset
-    \first  \a0, r0
-    ldd  r0, Z+\offset+1
-    \rest  \a1, r0
-    ldd  r0, Z+\offset+2
-    \rest  \a2, r0
-    ldd  r0, Z+\offset+3
-    \rest  \a3, r0
-.endm
-
+/* a3:a2:a1:a0 += the int32 at Z+offset; ldd leaves the flags alone, so V is the signed overflow. */
 .macro ADD32 offset, a0, a1, a2, a3
-    WITH_INT32 add, adc, \offset, \a0, \a1, \a2, \a3
-.endm
-
-.macro COMPARE32 offset, a0, a1, a2, a3
-    WITH_INT32 cp, cpc, \offset, \a0, \a1, \a2, \a3
+    ldd  r0, Z+\offset
+    add  \a0, r0
+    ldd  r0, Z+\offset+1
+    adc  \a1, r0
+    ldd  r0, Z+\offset+2
+    adc  \a2, r0
+    ldd  r0, Z+\offset+3
+    adc  \a3, r0
 .endm
 
 /* Signed compare of a3:a2:a1:a0 with b3:b2:b1:b0, for brlt/brge. */
@@ -321,19 +308,20 @@
 /*
  * The sum is A + floor(integral / 2^s) + K, with s = PID_INTEGRAL_SHIFT_DOWN. For s > 0 the
  * shifted integral goes in as u = floor(integral / 2^s) + 2^(31−s): its top bit flipped, so it is
- * non-negative and needs no sign extension, and K takes the 2^(31−s) back. For the 1/128 scaling
- * K also holds the rounding half and a 2^22 offset: then q + 2^15 is bits 7..22 of the sum, and q
- * fits int16 exactly when bits 23..31 are clear.
+ * non-negative and needs no sign extension, and K takes the 2^(31−s) back. K also holds the
+ * rounding half 2^(F−1) and an offset 2^(F+15): then q + 2^15 is bits F..F+15 of the sum, and q
+ * fits int16 exactly when bits F+16..31 are clear; the sum is below the range when bit 31 is set
+ * and above it when another of them is.
  */
 #if PID_INTEGRAL_SHIFT_DOWN == 0
 #define INTEGRAL_OFFSET 0
 #else
 #define INTEGRAL_OFFSET (1 << (31 - PID_INTEGRAL_SHIFT_DOWN))
 #endif
-#if PID_SUM_SHIFT == 7
-#define SUM_CONSTANT ((1 << 6) + (1 << 22) - INTEGRAL_OFFSET)
+#if PID_SUM_SHIFT == 0
+#define SUM_CONSTANT ((1 << 15) - INTEGRAL_OFFSET)
 #else
-#define SUM_CONSTANT (-INTEGRAL_OFFSET)
+#define SUM_CONSTANT ((1 << (PID_SUM_SHIFT - 1)) + (1 << (PID_SUM_SHIFT + 15)) - INTEGRAL_OFFSET)
 #endif
 
     .text
@@ -540,16 +528,44 @@ pid_step:
     mov  r25, r26
     ldi  r18, PID_FLAG_HAS_LAST
 #else
-    COMPARE32 TOTAL_BELOW_MIN, r18, r19, r26, r27
-    brlt .Lreturn_min
-    COMPARE32 TOTAL_ABOVE_MAX, r18, r19, r26, r27
-    brge .Lreturn_max
-#if PID_SUM_SHIFT > 0
-    /* + 2^(F−1): round half up. The total is below the upper threshold, so nothing overflows. */
-    ADD_CONSTANT (1 << (PID_SUM_SHIFT - 1)), r18, r19, r26, r27
+    /*
+     * q + 2^15 is bits F..F+15 (see SUM_CONSTANT): a set bit 31 is below the range, any set bit from
+     * F+16 to 30 above it. Those bits lie in the top byte for F >= 8, in the top two bytes below.
+     */
+    sbrc r27, 7
+    rjmp .Lreturn_min
+#if PID_SUM_SHIFT >= 8
+    mov  r20, r27
+    andi r20, (0xFF << (PID_SUM_SHIFT - 8)) & 0x7F
+    brne .Lreturn_max
+#else
+    tst  r27
+    brne .Lreturn_max
+#if PID_SUM_SHIFT == 0
+    tst  r26
+#else
+    mov  r20, r26
+    andi r20, (0xFF << PID_SUM_SHIFT) & 0xFF
+#endif
+    brne .Lreturn_max
 #endif
     EXTRACT_OUTPUT r18, r19, r26, r27
-    ldi  r18, PID_FLAG_HAS_LAST
+    subi r25, 0x80
+    ldd  r20, Z+OUTPUT_MIN
+    ldd  r21, Z+OUTPUT_MIN+1
+    cp   r24, r20
+    cpc  r25, r21
+    brlt .Lreturn_min_loaded
+    ldd  r20, Z+OUTPUT_MAX
+    ldd  r21, Z+OUTPUT_MAX+1
+    cp   r20, r24
+    cpc  r21, r25
+    /* The result is in place already: the in-range case branches, so that it and the maximum cost the same. */
+    brge 15f
+    movw r24, r20
+    ldi  r18, PID_FLAG_HAS_LAST | PID_FLAG_ABOVE_MAX
+    RETURN
+15: ldi  r18, PID_FLAG_HAS_LAST
 #endif
 .Lreturn:
     RETURN
