@@ -275,6 +275,22 @@
 #endif
 .endm
 
+/* Load output_min into r21:r20 and compare q = qh:ql with it: brlt then means q < output_min. */
+.macro COMPARE_WITH_MIN ql, qh
+    ldd  r20, Z+OUTPUT_MIN
+    ldd  r21, Z+OUTPUT_MIN+1
+    cp   \ql, r20
+    cpc  \qh, r21
+.endm
+
+/* Load output_max into r21:r20 and compare it with q = qh:ql: brlt then means output_max < q. */
+.macro COMPARE_WITH_MAX ql, qh
+    ldd  r20, Z+OUTPUT_MAX
+    ldd  r21, Z+OUTPUT_MAX+1
+    cp   r20, \ql
+    cpc  r21, \qh
+.endm
+
 .macro SAVE
 #if SAVES_P_FACTOR
     push r12
@@ -514,15 +530,9 @@ pid_step:
     brcs .Lreturn_min
     brne .Lreturn_max
     subi r26, 0x80
-    ldd  r20, Z+OUTPUT_MIN
-    ldd  r21, Z+OUTPUT_MIN+1
-    cp   r19, r20
-    cpc  r26, r21
+    COMPARE_WITH_MIN r19, r26
     brlt .Lreturn_min_loaded
-    ldd  r20, Z+OUTPUT_MAX
-    ldd  r21, Z+OUTPUT_MAX+1
-    cp   r20, r19
-    cpc  r21, r26
+    COMPARE_WITH_MAX r19, r26
     brlt 14f
     mov  r24, r19
     mov  r25, r26
@@ -551,15 +561,9 @@ pid_step:
 #endif
     EXTRACT_OUTPUT r18, r19, r26, r27
     subi r25, 0x80
-    ldd  r20, Z+OUTPUT_MIN
-    ldd  r21, Z+OUTPUT_MIN+1
-    cp   r24, r20
-    cpc  r25, r21
+    COMPARE_WITH_MIN r24, r25
     brlt .Lreturn_min_loaded
-    ldd  r20, Z+OUTPUT_MAX
-    ldd  r21, Z+OUTPUT_MAX+1
-    cp   r20, r24
-    cpc  r21, r25
+    COMPARE_WITH_MAX r24, r25
     /* The result is in place already: the in-range case branches, so that it and the maximum cost the same. */
     brge 15f
     movw r24, r20
