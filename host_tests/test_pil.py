@@ -152,6 +152,12 @@ def test_report_page_renders_completely_in_headless_chromium(tmp_path: Path) -> 
         assert f'id="{result.scenario.name}"' in dom
     assert "Cycles per pid_step call" in dom and "asm kernel" in dom and "PID_P_FACTOR" in dom
     assert "Anti-windup after a long saturation" in dom and "every feature" in dom
+    # Every peer library beside avrpid, in the cycle and the byte table, with its measured figures.
+    for name, anchors in reports.PEERS.items():
+        title = name.replace("`", "")
+        assert dom.count(f"{title} min–max") == 1 and dom.count(f"{title} (with helpers)") == 1
+        fastest = anchors["atmega328p -Os"]
+        assert f"{fastest.cycles_min}–{fastest.cycles_max}" in dom
     screenshot = REPORTS / "index.png"
     subprocess.run([browser, *flags, "--hide-scrollbars", "--window-size=1200,2400",
                     f"--screenshot={screenshot}", page.as_uri()], capture_output=True, check=True, timeout=120)

@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from avrpid.gen import config, factors, header
-from avrpid.model import SUM_SHIFT_MAX, Layout, PidParams
+from avrpid.model import SUM_SHIFT_MAX, WIDE_KERNEL_SHIFTS, Layout, PidParams
 from avrpid.sim import vectors
 from avrpid.targets import host, simavr
 from avrpid.targets.avrbuild import Target
@@ -32,6 +32,16 @@ SCALINGS = [Layout(sum_shift=shift, p_shift_down=SHIFTS[shift % 3], d_shift_down
                    integral_shift_down=SHIFTS[(shift + 1) % 3], reverse=shift % 2 == 1,
                    setpoint_weight_p="zero" if shift % 4 >= 2 else "one")
             for shift in range(SUM_SHIFT_MAX + 1)]
+#: 48-bit integrals (a 64-bit one shifted down by 8 or 16), which the kernel runs too: each shift with
+#: each direction and P weight, and the terms' byte shifts around them.
+WIDE_KERNEL_SCALINGS = [
+    Layout(sum_shift=11, integral_shift_down=16, wide_integral=True),
+    Layout(sum_shift=3, p_shift_down=8, d_shift_down=16, integral_shift_down=8, wide_integral=True, reverse=True,
+           setpoint_weight_p="zero"),
+    Layout(sum_shift=13, p_shift_down=16, d_shift_down=8, integral_shift_down=16, wide_integral=True,
+           reverse=True),
+    Layout(sum_shift=0, integral_shift_down=8, wide_integral=True, setpoint_weight_p="zero"),
+]
 #: Scalings beyond the kernel's: terms shifted by any number of bits, and 64-bit integrals (their
 #: limits in the sum's units), with every feature around them. These run the C on every build.
 GENERAL_SCALINGS = [
@@ -77,7 +87,11 @@ def test_the_scalings_cover_every_shape() -> None:
         assert {getattr(layout, shift) for layout in SCALINGS} == set(SHIFTS)
     assert {(layout.reverse, layout.setpoint_weight_p) for layout in SCALINGS} == {
         (False, "one"), (True, "one"), (False, "zero"), (True, "zero")}
-    assert all(layout.runs_assembly_kernel for layout in SCALINGS)
+    assert all(layout.runs_assembly_kernel for layout in SCALINGS + WIDE_KERNEL_SCALINGS)
+    assert {(layout.integral_shift_down, layout.reverse, layout.setpoint_weight_p)
+            for layout in WIDE_KERNEL_SCALINGS} >= {(8, True, "zero"), (16, False, "one"), (16, True, "one"),
+                                                    (8, False, "zero")}
+    assert not any(layout.runs_assembly_kernel for layout in GENERAL_SCALINGS)
 
 
 def _fresh_controllers(build: str | Target, config_header: Path) -> Callable[[PidParams], Any]:
@@ -95,7 +109,7 @@ def _fresh_controllers(build: str | Target, config_header: Path) -> Callable[[Pi
 
 @pytest.mark.simavr
 @pytest.mark.parametrize("build", BUILDS, ids=lambda build: build if isinstance(build, str) else build.slug)
-@pytest.mark.parametrize("layout", SCALINGS + GENERAL_SCALINGS, ids=_name)
+@pytest.mark.parametrize("layout", SCALINGS + WIDE_KERNEL_SCALINGS + GENERAL_SCALINGS, ids=_name)
 def test_every_scaling_equals_the_model(layout: Layout, build: str | Target) -> None:
     """Corners and random parameter sets, with mode and gain changes interleaved."""
     config_header = scaling_header(layout)
@@ -123,11 +137,13 @@ LONGEST = {"p_shift_down": 8, "d_shift_down": 8, "reverse": True, "setpoint_weig
 @pytest.mark.parametrize("mcu", ["atmega328p", "attiny85"])
 def test_the_kernel_links_at_every_scaling_in_its_longest_form(mcu: str, tmp_path: Path) -> None:
     """AVR branches reach only ±64 words; the linker says when one does not. Linking the kernel alone
-    is quick enough to try every F with every integral shift, at its longest otherwise."""
+    is quick enough to try every F with every integral shift and width, at its longest otherwise."""
     failures = []
+    integrals = [(shift, False) for shift in SHIFTS] + [(shift, True) for shift in WIDE_KERNEL_SHIFTS]
     for shift in range(SUM_SHIFT_MAX + 1):
-        for integral_shift in SHIFTS:
-            layout = Layout(sum_shift=shift, integral_shift_down=integral_shift, **LONGEST)  # type: ignore[arg-type]
+        for integral_shift, wide in integrals:
+            layout = Layout(sum_shift=shift, integral_shift_down=integral_shift, wide_integral=wide,
+                            **LONGEST)  # type: ignore[arg-type]
             config_header = scaling_header(layout)
             linked = subprocess.run(
                 ["avr-gcc", f"-mmcu={mcu}", "-nostdlib", "-nostartfiles", f"-I{INCLUDE}", f"-I{config_header.parent}",

@@ -199,7 +199,7 @@ def test_a_gated_budget_fails_on_the_worst_case_or_the_longest_path(maximum: int
 
 #: The report's kernel configurations and every extra layout the kernel runs.
 KERNEL_CONFIGS = [configuration for configuration in (
-    *(report for report in reports.REPORT_CONFIGS if report.name in (BUDGET, "PI")),
+    *(report for report in reports.REPORT_CONFIGS if report.name in (BUDGET, "PI", "PI, 64-bit integral")),
     *(reports.ReportConfig(name, path, ()) for name, path in LAYOUT_CONFIGS.items()),
 ) if factors.derive(config.load(configuration.path), allow_coarse=True).layout.runs_assembly_kernel]
 

@@ -34,6 +34,9 @@ INTEGRAL_SHIFT_DOWN_MAX = 32
 FILTER_FRACTION_BITS = 16
 #: The shifts the assembly kernel assembles as byte moves.
 BYTE_SHIFTS = (0, 8, 16)
+#: The integral shifts of a 64-bit integral that the assembly kernel runs: the integral then fits 48
+#: bits, and its share of the sum is whole bytes of it.
+WIDE_KERNEL_SHIFTS = (8, 16)
 
 Weight = Literal["zero", "one", "fraction"]
 
@@ -76,9 +79,17 @@ class Layout:
 
     @property
     def runs_assembly_kernel(self) -> bool:
-        """Whether AVR cores with MUL use pid_step_avr.S for this layout (pid.c decides the same)."""
-        return (self.int32_features and not self.wide_integral
-                and {self.p_shift_down, self.d_shift_down, self.integral_shift_down} <= set(BYTE_SHIFTS))
+        """Whether AVR cores use pid_step_avr.S for this layout (pid_internal.h decides the same)."""
+        return self.int32_features and self.kernel_shifts
+
+    @property
+    def kernel_shifts(self) -> bool:
+        """Whole-byte term shifts, and an integral shift the kernel assembles for the integral's width."""
+        if not {self.p_shift_down, self.d_shift_down} <= set(BYTE_SHIFTS):
+            return False
+        if self.wide_integral:
+            return self.integral_action and self.integral_shift_down in WIDE_KERNEL_SHIFTS
+        return self.integral_shift_down in BYTE_SHIFTS
 
     @property
     def int32_features(self) -> bool:

@@ -187,6 +187,9 @@ typedef struct {
     int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
     int16_t retune_p_factor;   /**< p_factor before pid_set_params(), while PID_FLAG_RETUNE is set. */
     uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped, ... */
+#if PID_HAS_WIDE_INTEGRAL
+    int64_t wide_integral;     /**< The integral of a layout with PID_L<k>_WIDE_INTEGRAL, for `integral`. */
+#endif
     int16_t retune_i_factor;   /**< The other factors before pid_set_params(), likewise. */
     int16_t retune_d_factor;
 #if PID_HAS_P_SETPOINT_FACTOR
@@ -209,8 +212,7 @@ typedef struct {
     uint16_t derivative_fraction; /**< ... plus this many 2^-16 of them. */
 #endif
 #if PID_HAS_WIDE_INTEGRAL
-    int64_t wide_integral;     /**< The integral of a layout with PID_L<k>_WIDE_INTEGRAL, for `integral`. */
-    int64_t wide_integral_min; /**< Its limits: integral_min and integral_max (in the sum's units) scaled. */
+    int64_t wide_integral_min; /**< The wide integral's limits: integral_min and integral_max (in the sum's units) scaled. */
     int64_t wide_integral_max;
 #endif
 } pid_state_t;
@@ -267,8 +269,9 @@ typedef struct {
  * `int`. Layouts with weights, the filter or back-calculation form P + D in
  * int64 (so a c·r derivative may use 33 bits) and the rest in int32. With
  * WIDE_INTEGRAL the integral is within 2^29·2^INTEGRAL_SHIFT_DOWN <= 2^61 and
- * is added to and clamped in int64; shifted into the sum it is within 2^29
- * again. The derivative filter's state is 16 bits finer than the sum, in
+ * is added to and clamped in int64 (in 48 bits by the assembly kernel, which
+ * runs the layouts shifted by 8 or 16, where |integral| < 2^46); shifted into
+ * the sum it is within 2^29 again. The derivative filter's state is 16 bits finer than the sum, in
  * int32 and a 16-bit fraction.
  *
  * @param state       Initialised controller state.

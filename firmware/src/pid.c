@@ -9,7 +9,9 @@
  * - pid_kernel_terms.inc, pid_special_int32.inc, pid_step_int32.inc: the int32 arithmetic of the
  *   kernel layouts, their mode-change step, and their C pid_step() where the assembly kernel does
  *   not run;
- * - pid_step_int64.inc: weights, the filter and back-calculation.
+ * - pid_terms_int64.inc, pid_special_int64.inc, pid_step_int64.inc: the same for weights, the filter,
+ *   back-calculation and a 64-bit integral (whose pid_step() with the kernel's features is the
+ *   assembly kernel's on AVR).
  */
 #include <stddef.h>
 
@@ -31,6 +33,9 @@ PID_REQUIRE_OFFSET(pid_state_t, last_measurement, PID_OFFSET_LAST_MEASUREMENT);
 PID_REQUIRE_OFFSET(pid_state_t, manual_output, PID_OFFSET_MANUAL_OUTPUT);
 PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, PID_OFFSET_RETUNE_P_FACTOR);
 PID_REQUIRE_OFFSET(pid_state_t, flags, PID_OFFSET_FLAGS);
+#if PID_HAS_WIDE_INTEGRAL
+PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
+#endif
 #endif
 
 void pid_set_manual(pid_state_t *state, int16_t output)
@@ -166,6 +171,8 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #include "pid_kernel_terms.inc"
 #include "pid_special_int32.inc"
 #include "pid_step_int32.inc"
+#include "pid_terms_int64.inc"
+#include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
 #undef PID_STEP_INLINE
 #undef integral_of
@@ -178,6 +185,8 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #include "pid_kernel_terms.inc"
 #include "pid_special_int32.inc"
 #include "pid_step_int32.inc"
+#include "pid_terms_int64.inc"
+#include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
 #undef PID_STEP_INLINE
 #undef integral_of
@@ -191,6 +200,8 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #include "pid_kernel_terms.inc"
 #include "pid_special_int32.inc"
 #include "pid_step_int32.inc"
+#include "pid_terms_int64.inc"
+#include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
 #undef PID_STEP_INLINE
 #undef integral_of
@@ -204,6 +215,8 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #include "pid_kernel_terms.inc"
 #include "pid_special_int32.inc"
 #include "pid_step_int32.inc"
+#include "pid_terms_int64.inc"
+#include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
 #undef PID_STEP_INLINE
 #undef integral_of

@@ -36,28 +36,40 @@
 #define PID_ANTI_WINDUP PID_LAYOUT_VALUE(ANTI_WINDUP)
 
 /*
- * 1 when the layout is one the int32 arithmetic covers: setpoint weight b of 0 or 1, c = 0, no
- * derivative filter, clamping anti-windup and a 32-bit integral. Every other layout runs the int64 C.
+ * 1 when the layout has the features the kernel implements: setpoint weight b of 0 or 1, c = 0, no
+ * derivative filter and clamping anti-windup.
  */
-#define PID_KERNEL_LAYOUT                                                                        \
+#define PID_KERNEL_FEATURES                                                                      \
     (PID_SETPOINT_WEIGHT_P != PID_WEIGHT_FRACTION && PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ZERO && \
-     !PID_DERIVATIVE_FILTER && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP && !PID_WIDE_INTEGRAL)
+     !PID_DERIVATIVE_FILTER && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP)
+/* 1 when the int32 arithmetic covers the layout: the kernel's features and a 32-bit integral. Every
+ * other layout's C is the int64 one. */
+#define PID_KERNEL_LAYOUT (PID_KERNEL_FEATURES && !PID_WIDE_INTEGRAL)
 #define PID_BYTE_SHIFT(bits) ((bits) == 0 || (bits) == 8 || (bits) == 16)
 /*
- * 1 when pid_step_avr.S implements the layout: a kernel layout whose terms are shifted by whole bytes.
- * AVR cores then run the assembly kernel (unless PID_PORTABLE_C is defined): with MUL its products
- * are hardware multiplies, without it (ATtiny85) shift-and-add. The other kernel layouts run their C,
- * as do the reduced AVRtiny cores and the old ones without MOVW, whose register set and instructions
- * the kernel does not fit.
+ * A 64-bit integral shifted down by 8 or 16 bits: within 2^29·2^16 plus an increment below 2^31, so 48
+ * bits hold it, and its share of the sum is four whole bytes of it.
+ */
+#define PID_WIDE_KERNEL_SHIFT(bits) ((bits) == 8 || (bits) == 16)
+#define PID_KERNEL_INTEGRAL_SHIFT                                                                    \
+    (PID_WIDE_INTEGRAL ? (PID_INTEGRAL_ACTION && PID_WIDE_KERNEL_SHIFT(PID_INTEGRAL_SHIFT_DOWN)) \
+                       : PID_BYTE_SHIFT(PID_INTEGRAL_SHIFT_DOWN))
+/*
+ * 1 when pid_step_avr.S implements the layout: the kernel's features, terms shifted by whole bytes,
+ * and an integral of 32 bits, or of 48 within the 64-bit field, shifted by whole bytes. AVR cores
+ * then run the assembly kernel (unless PID_PORTABLE_C is defined): with MUL its products are hardware
+ * multiplies, without it (ATtiny85) shift-and-add. The other layouts run their C, as do the reduced
+ * AVRtiny cores and the old ones without MOVW, whose register set and instructions the kernel does
+ * not fit.
  */
 #if defined(__AVR_HAVE_MOVW__) && !defined(__AVR_TINY__) && !defined(PID_PORTABLE_C)
 #define PID_ASSEMBLY_CORE 1
 #else
 #define PID_ASSEMBLY_CORE 0
 #endif
-#define PID_ASSEMBLY_STEP                                                                               \
-    (PID_ASSEMBLY_CORE && PID_KERNEL_LAYOUT && PID_BYTE_SHIFT(PID_P_SHIFT_DOWN) &&                     \
-     PID_BYTE_SHIFT(PID_D_SHIFT_DOWN) && PID_BYTE_SHIFT(PID_INTEGRAL_SHIFT_DOWN))
+#define PID_ASSEMBLY_STEP                                                                \
+    (PID_ASSEMBLY_CORE && PID_KERNEL_FEATURES && PID_BYTE_SHIFT(PID_P_SHIFT_DOWN) &&    \
+     PID_BYTE_SHIFT(PID_D_SHIFT_DOWN) && PID_KERNEL_INTEGRAL_SHIFT)
 
 /* The functions of the layout being compiled (pid_config.h may name the one layout's plainly). */
 #undef pid_init
@@ -81,6 +93,7 @@
 #define PID_OFFSET_MANUAL_OUTPUT (32 + PID_PARAMS_OPTIONAL_BYTES)
 #define PID_OFFSET_RETUNE_P_FACTOR (34 + PID_PARAMS_OPTIONAL_BYTES)
 #define PID_OFFSET_FLAGS (36 + PID_PARAMS_OPTIONAL_BYTES)
+#define PID_OFFSET_WIDE_INTEGRAL (37 + PID_PARAMS_OPTIONAL_BYTES)
 
 #ifndef __ASSEMBLER__
 

@@ -1,11 +1,12 @@
 /*
  * pid_kernel_avr.inc: pid_step() for AVR cores, with or without a hardware multiplier.
  *
- * The same function as the int32 C in pid.c, to the bit: the simavr tests
+ * The same function as the C in pid.c, to the bit: the simavr tests
  * compare both against avrpid.model. It exists for speed, and covers the
- * kernel layouts of pid_internal.h (b of 0 or 1, c = 0, no filter,
- * clamping anti-windup, a 32-bit integral) whose terms are shifted by whole
- * bytes, at any sum scaling and in either direction; the shifts
+ * layouts of pid_internal.h with the kernel's features (b of 0 or 1, c = 0,
+ * no filter, clamping anti-windup) whose terms are shifted by whole bytes,
+ * at any sum scaling and in either direction, with a 32-bit integral or a
+ * 64-bit one shifted down by 8 or 16 bits, which 48 bits hold; the shifts
  * and the direction are assembled in from pid_config.h, so they cost
  * nothing at run time. What makes it several times cheaper than avr-gcc's
  * code for the C:
@@ -276,6 +277,86 @@
     cpc  r21, \qh
 .endm
 
+#if PID_WIDE_INTEGRAL
+/*
+ * A 48-bit integral in TERM and INTEGRAL_5:INTEGRAL_4, shifted down by s = 8 or 16: its share of the
+ * sum, floor(integral / 2^s), is the four bytes from byte s/8 (within ±2^29), at this offset.
+ */
+#define SHARE_OFFSET (WIDE_INTEGRAL + PID_INTEGRAL_SHIFT_DOWN / 8)
+#if PID_INTEGRAL_SHIFT_DOWN == 16
+#define SHARE_0 TERM_2
+#define SHARE_1 TERM_3
+#define SHARE_2 INTEGRAL_4
+#define SHARE_3 INTEGRAL_5
+#else
+#define SHARE_0 TERM_1
+#define SHARE_1 TERM_2
+#define SHARE_2 TERM_3
+#define SHARE_3 INTEGRAL_4
+#endif
+#define SHARE SHARE_0, SHARE_1, SHARE_2, SHARE_3
+
+/* With s = 8 the scaled limit's top byte is the sign of the int32 limit at Z+offset: into LIMIT_SIGN. */
+.macro LIMIT_SIGN_OF offset
+#if PID_INTEGRAL_SHIFT_DOWN == 8
+    ldd  LIMIT_SIGN, Z+\offset+3
+    lsl  LIMIT_SIGN
+    sbc  LIMIT_SIGN, LIMIT_SIGN
+#endif
+.endm
+
+/* The integral minus limit·2^s, for brge/brlt, the limit the int32 at Z+offset: the s zero bits of the
+ * scaled limit cannot borrow, so the subtraction starts at the share. */
+.macro COMPARE_INTEGRAL_WITH_SCALED_LIMIT offset
+    LIMIT_SIGN_OF \offset
+    ldd  r0, Z+\offset
+    cp   SHARE_0, r0
+    ldd  r0, Z+\offset+1
+    cpc  SHARE_1, r0
+    ldd  r0, Z+\offset+2
+    cpc  SHARE_2, r0
+    ldd  r0, Z+\offset+3
+    cpc  SHARE_3, r0
+#if PID_INTEGRAL_SHIFT_DOWN == 8
+    cpc  INTEGRAL_5, LIMIT_SIGN
+#endif
+.endm
+
+/* limit·2^s minus the integral, for brge/brlt: here the integral's low bytes borrow unless zero. */
+.macro COMPARE_SCALED_LIMIT_WITH_INTEGRAL offset
+    LIMIT_SIGN_OF \offset
+    cp   zero, TERM_0
+#if PID_INTEGRAL_SHIFT_DOWN == 16
+    cpc  zero, TERM_1
+#endif
+    ldd  r0, Z+\offset
+    cpc  r0, SHARE_0
+    ldd  r0, Z+\offset+1
+    cpc  r0, SHARE_1
+    ldd  r0, Z+\offset+2
+    cpc  r0, SHARE_2
+    ldd  r0, Z+\offset+3
+    cpc  r0, SHARE_3
+#if PID_INTEGRAL_SHIFT_DOWN == 8
+    cpc  LIMIT_SIGN, INTEGRAL_5
+#endif
+.endm
+
+/* The integral = limit·2^s, the limit the int32 at Z+offset. */
+.macro SCALED_LIMIT offset
+    clr  TERM_0
+#if PID_INTEGRAL_SHIFT_DOWN == 16
+    clr  TERM_1
+#endif
+    LOAD32 \offset, SHARE
+#if PID_INTEGRAL_SHIFT_DOWN == 8
+    mov  INTEGRAL_5, INTEGRAL_4
+    lsl  INTEGRAL_5
+    sbc  INTEGRAL_5, INTEGRAL_5
+#endif
+.endm
+#endif
+
 .macro SAVE
 #if SAVES_P_FACTOR
     push r12
@@ -307,14 +388,15 @@
 .endm
 
 /*
- * The sum is A + floor(integral / 2^s) + K, with s = PID_INTEGRAL_SHIFT_DOWN. For s > 0 the
- * shifted integral goes in as u = floor(integral / 2^s) + 2^(31−s): its top bit flipped, so it is
- * non-negative and needs no sign extension, and K takes the 2^(31−s) back. K also holds the
- * rounding half 2^(F−1) and an offset 2^(F+15): then q + 2^15 is bits F..F+15 of the sum, and q
- * fits int16 exactly when bits F+16..31 are clear; the sum is below the range when bit 31 is set
- * and above it when another of them is.
+ * The sum is A + floor(integral / 2^s) + K, with s = PID_INTEGRAL_SHIFT_DOWN. For a 32-bit integral
+ * and s > 0 the shifted integral goes in as u = floor(integral / 2^s) + 2^(31−s): its top bit
+ * flipped, so it is non-negative and needs no sign extension, and K takes the 2^(31−s) back; a 48-bit
+ * integral's share is four whole bytes of it, a signed int32. K also holds the rounding half 2^(F−1)
+ * and an offset 2^(F+15): then q + 2^15 is bits F..F+15 of the sum, and q fits int16 exactly when
+ * bits F+16..31 are clear; the sum is below the range when bit 31 is set and above it when another
+ * of them is.
  */
-#if PID_INTEGRAL_SHIFT_DOWN == 0
+#if PID_INTEGRAL_SHIFT_DOWN == 0 || PID_WIDE_INTEGRAL
 #define INTEGRAL_OFFSET 0
 #else
 #define INTEGRAL_OFFSET (1 << (31 - PID_INTEGRAL_SHIFT_DOWN))
@@ -448,6 +530,55 @@ LOCAL(sum_formed):
     ldd  FACTOR_LO, Z+I_FACTOR
     ldd  FACTOR_HI, Z+I_FACTOR+1
     MULTIPLY FACTOR_LO, FACTOR_HI, ERROR_LO, ERROR_HI, TERM, none
+#if PID_WIDE_INTEGRAL
+    /*
+     * The same in 48 bits: |integral| <= 2^29·2^16 and |I·e| < 2^31, so the sum cannot overflow. The
+     * limits are integral_min and integral_max, int32 in the sum's units, with s zero bits below
+     * them: for the maximum those bits compare with zero, for the minimum they cannot borrow.
+     */
+    brts 9f
+    ADD32 WIDE_INTEGRAL, TERM
+    ldd  INTEGRAL_4, Z+WIDE_INTEGRAL+4
+    adc  INTEGRAL_4, zero
+    ldd  INTEGRAL_5, Z+WIDE_INTEGRAL+5
+    adc  INTEGRAL_5, zero
+    COMPARE_SCALED_LIMIT_WITH_INTEGRAL INTEGRAL_MAX
+    brge 8f
+    SCALED_LIMIT INTEGRAL_MAX
+    rjmp 8f
+
+    /* No integration: of B, the bytes the sum takes. Out of line, within the branch's reach. */
+LOCAL(hold):
+    LOAD32 SHARE_OFFSET, SHARE
+    rjmp LOCAL(integral_formed)
+
+    /* The increment is negative or zero: its sign, from the product, extends it. */
+9:  sub  TERM_2, FACTOR_LO
+    sbc  TERM_3, FACTOR_HI
+    mov  EXTENSION, TERM_3
+    lsl  EXTENSION
+    sbc  EXTENSION, EXTENSION
+    ADD32 WIDE_INTEGRAL, TERM
+    ldd  INTEGRAL_4, Z+WIDE_INTEGRAL+4
+    adc  INTEGRAL_4, EXTENSION
+    ldd  INTEGRAL_5, Z+WIDE_INTEGRAL+5
+    adc  INTEGRAL_5, EXTENSION
+    COMPARE_INTEGRAL_WITH_SCALED_LIMIT INTEGRAL_MIN
+    brge 8f
+    SCALED_LIMIT INTEGRAL_MIN
+8:  std  Z+WIDE_INTEGRAL, TERM_0
+    std  Z+WIDE_INTEGRAL+1, TERM_1
+    std  Z+WIDE_INTEGRAL+2, TERM_2
+    std  Z+WIDE_INTEGRAL+3, TERM_3
+    std  Z+WIDE_INTEGRAL+4, INTEGRAL_4
+    std  Z+WIDE_INTEGRAL+5, INTEGRAL_5
+    /* The 64-bit field's top bytes: the 48-bit value's sign. */
+    mov  r0, INTEGRAL_5
+    lsl  r0
+    sbc  r0, r0
+    std  Z+WIDE_INTEGRAL+6, r0
+    std  Z+WIDE_INTEGRAL+7, r0
+#else
     brts 9f
     ADD32 INTEGRAL, TERM
     LOAD32 INTEGRAL_MAX, LIMIT
@@ -474,6 +605,7 @@ LOCAL(hold):
     std  Z+INTEGRAL+1, TERM_1
     std  Z+INTEGRAL+2, TERM_2
     std  Z+INTEGRAL+3, TERM_3
+#endif
 #else
     LOAD32 INTEGRAL, TERM
 #endif
@@ -483,7 +615,12 @@ LOCAL(integral_formed):
 #if SUM_CONSTANT != 0
     ADD_CONSTANT SUM_CONSTANT, SUM
 #endif
-#if PID_INTEGRAL_SHIFT_DOWN == 0
+#if PID_WIDE_INTEGRAL
+    add  SUM_0, SHARE_0
+    adc  SUM_1, SHARE_1
+    adc  SUM_2, SHARE_2
+    adc  SUM_3, SHARE_3
+#elif PID_INTEGRAL_SHIFT_DOWN == 0
     add  SUM_0, TERM_0
     adc  SUM_1, TERM_1
     adc  SUM_2, TERM_2
@@ -601,6 +738,18 @@ LOCAL(special):
 .purgem COMPARE_WITH_MAX
 .purgem SAVE
 .purgem RETURN
+#if PID_WIDE_INTEGRAL
+.purgem LIMIT_SIGN_OF
+.purgem COMPARE_INTEGRAL_WITH_SCALED_LIMIT
+.purgem COMPARE_SCALED_LIMIT_WITH_INTEGRAL
+.purgem SCALED_LIMIT
+#undef SHARE_OFFSET
+#undef SHARE_0
+#undef SHARE_1
+#undef SHARE_2
+#undef SHARE_3
+#undef SHARE
+#endif
 #undef zero
 #undef D_FACTOR_LO
 #undef D_FACTOR_HI

@@ -16,6 +16,7 @@
 #define INTEGRAL         PID_OFFSET_INTEGRAL
 #define LAST_MEASUREMENT PID_OFFSET_LAST_MEASUREMENT
 #define FLAGS            PID_OFFSET_FLAGS
+#define WIDE_INTEGRAL    PID_OFFSET_WIDE_INTEGRAL
 
 /* The status register's I/O address and its S (sign) bit, as in avr-libc's <avr/io.h>. */
 #define SREG_ADDRESS 0x3F
@@ -51,6 +52,10 @@
 #define TERM_2         r16
 #define TERM_3         r17
 #define TERM           TERM_0, TERM_1, TERM_2, TERM_3
+#define INTEGRAL_4     r22 /* a 48-bit integral: its bytes above TERM */
+#define INTEGRAL_5     r23
+#define EXTENSION      r1  /* a negative increment's sign, 0 or 0xFF, for the 48-bit addition */
+#define LIMIT_SIGN     r1  /* then a limit's, with an integral shifted by 8 */
 #define LIMIT_0        r20 /* an integral limit */
 #define LIMIT_1        r21
 #define LIMIT_2        r22

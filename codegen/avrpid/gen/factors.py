@@ -18,6 +18,7 @@ from avrpid.model import (
     SUM_SHIFT_MAX,
     TERM_SHIFT_MAX,
     UNIT_FRACTION_MAX,
+    WIDE_KERNEL_SHIFTS,
     Layout,
     PidParams,
 )
@@ -104,6 +105,7 @@ def _quantise(name: str, physical: float, shift: int) -> Factor:
 class _Candidate:
     layout: Layout
     factors: tuple[Factor, Factor, Factor]
+    kernel_features: bool = False  # the configuration's weights, filter and anti-windup are the kernel's
 
     @property
     def fits(self) -> bool:
@@ -125,11 +127,12 @@ class _Candidate:
 
     @property
     def speed(self) -> int:
-        """Lower is faster: the assembly kernel's byte shifts, then a 32-bit integral, then a 64-bit one."""
+        """Lower is faster: the assembly kernel with a 32-bit integral, then with a 48-bit one (where
+        the kernel covers the features), then the C with a 32-bit integral, then with a 64-bit one."""
         layout = self.layout
-        if layout.wide_integral:
-            return 2
-        return 0 if {layout.p_shift_down, layout.d_shift_down, layout.integral_shift_down} <= set(BYTE_SHIFTS) else 1
+        if not layout.wide_integral:
+            return 0 if layout.kernel_shifts else 2
+        return 1 if self.kernel_features and layout.kernel_shifts else 3
 
     @property
     def preference(self) -> tuple[int, ...]:
@@ -151,26 +154,37 @@ def _finest_exponent(value: float) -> int:
 
 
 def _candidate(gains: tuple[float, float, float], sum_shift: int, shifts: tuple[int, int, int],
-               wide: bool) -> _Candidate:
+               wide: bool, kernel_features: bool) -> _Candidate:
     kp, ki_t, kd_t = gains
     p_down, i_down, d_down = shifts
     return _Candidate(Layout(sum_shift, p_down, d_down, i_down, wide_integral=wide), (
         _quantise("P", kp, sum_shift + p_down),
         _quantise("I", ki_t, sum_shift + i_down),
         _quantise("D", kd_t, sum_shift + d_down),
-    ))
+    ), kernel_features)
+
+
+def _kernel_features(config: Config) -> bool:
+    """b of 0 or 1, c = 0, no filter, clamping: the features the assembly kernel implements."""
+    structure = config.structure
+    return (structure.setpoint_weight_p in (0.0, 1.0) and structure.setpoint_weight_d == 0.0
+            and structure.filter_ratio is None and structure.anti_windup == "clamp")
 
 
 def _scalings(config: Config, integral_limits: tuple[int, int], kernel_only: bool = False) -> list[_Candidate]:
     """The scalings worth comparing under which the integral limits fit: every one the assembly kernel
-    assembles (byte shifts, a 32-bit integral), and for each sum scaling F the one that gives each term
-    its finest factor, with a 64-bit integral where a 32-bit one cannot hold it, and without."""
+    assembles (byte shifts; a 32-bit integral, or a 64-bit one shifted by 8 or 16 where 32 bits cannot
+    hold it), and for each sum scaling F the one that gives each term its finest factor, with a 64-bit
+    integral where a 32-bit one cannot hold it, and without."""
     gains = config.gains.per_sample
     span = max(abs(limit) for limit in integral_limits)
+    kernel = _kernel_features(config)
     candidates = []
     for sum_shift, p_down, d_down, i_down in itertools.product(range(SUM_SHIFT_MAX + 1), *[BYTE_SHIFTS] * 3):
         if span << (sum_shift + i_down) <= INTEGRAL_LIMIT:
-            candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), wide=False))
+            candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), False, kernel))
+        elif i_down in WIDE_KERNEL_SHIFTS and span << sum_shift <= INTEGRAL_LIMIT and not kernel_only:
+            candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), True, kernel))
     for sum_shift in range(0 if kernel_only else SUM_SHIFT_MAX + 1):
         if span << sum_shift > INTEGRAL_LIMIT:
             continue
@@ -178,9 +192,9 @@ def _scalings(config: Config, integral_limits: tuple[int, int], kernel_only: boo
             0 if not gain else min(maximum, max(0, _finest_exponent(gain) - sum_shift))
             for gain, maximum in zip(gains, (TERM_SHIFT_MAX, INTEGRAL_SHIFT_DOWN_MAX, TERM_SHIFT_MAX)))
         narrow = max(0, (INTEGRAL_LIMIT // max(span, 1)).bit_length() - 1 - sum_shift)
-        candidates.append(_candidate(gains, sum_shift, (p_down, min(i_down, narrow), d_down), wide=False))
+        candidates.append(_candidate(gains, sum_shift, (p_down, min(i_down, narrow), d_down), False, kernel))
         if span << (sum_shift + i_down) > INTEGRAL_LIMIT:
-            candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), wide=True))
+            candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), True, kernel))
     return candidates
 
 

@@ -14,6 +14,8 @@ from avrpid.targets import avrbuild
 from avrpid.targets.paths import DEFAULT_CONFIG, REPORTS
 
 _environment = header.template_environment("avrpid.report", autoescape=True)
+# A peer's table key names its function in Markdown backquotes; the page shows it plainly.
+_environment.filters["peer_title"] = lambda name: name.replace("`", "")
 
 
 def _encoded(path: Path) -> str:
@@ -39,7 +41,7 @@ def build(results: list[ScenarioResult], cycle_rows: list[reports.CycleRow], siz
         extra_figures=extra,
         cycle_rows=cycle_rows,
         size_rows=size_rows,
-        anchors=reports.AVR221,
+        peers=reports.PEERS,
         budget_cell=reports.budget_cell,
         bound_cell=reports.bound_cell,
         firmware_size=f"Demo firmware {demo_elf.name}: {sections.flash} bytes of flash "

@@ -76,10 +76,11 @@ class CycleBudget:
 
 
 #: The cycle budgets, worst case over the cycle workload. Gated: the shipped paths, the
-#: kernel on the 328P at both flags and on the ATtiny85 (without MUL). Reported, not gated: the
-#: portable C on the 328P, which misses its 350, and the reported-only ones. Gated
-#: besides: bit-exactness, kernel coverage, every build of the budget configuration beating
-#: AVR221's worst case at the same flags, and the byte budget below.
+#: kernel on the 328P at both flags and on the ATtiny85 (without MUL), for the budget configuration
+#: and for a PI whose integral needs more than 32 bits. Reported, not gated: the portable C on the
+#: 328P, which misses its 350, and the C of every feature, which misses its 300. Gated besides:
+#: bit-exactness, kernel coverage, every build of the budget configuration beating AVR221's worst
+#: case at the same flags, and the byte budget below.
 CYCLE_BUDGETS = (
     CycleBudget("PID + limits + clamping", "atmega328p -Os asm kernel", 200, True),
     CycleBudget("PID + limits + clamping", "atmega328p -O2 asm kernel", 200, True),
@@ -87,8 +88,8 @@ CYCLE_BUDGETS = (
     CycleBudget("PID + limits + clamping", "atmega328p -O2 portable C", 350, False),
     CycleBudget("PID + limits + clamping", "attiny85 -Os asm kernel (no MUL)", 700, True),
     CycleBudget("every feature", "atmega328p -Os asm kernel", 300, False),
-    CycleBudget("PI, 64-bit integral", "atmega328p -Os asm kernel", 240, False),
-    CycleBudget("PI, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 900, False),
+    CycleBudget("PI, 64-bit integral", "atmega328p -Os asm kernel", 240, True),
+    CycleBudget("PI, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 900, True),
 )
 #: pid_step plus the libgcc helpers it pulls in, ATmega328P -Os, for the budget configuration.
 SIZE_BUDGET = 420

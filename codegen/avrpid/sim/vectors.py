@@ -20,8 +20,10 @@ class GainSet:
 
 
 #: Three AVR221-style gain sets (moderate, aggressive, P-only) with AVR221-like full-range limits,
-#: plus the largest factors and integral limits the controller accepts, and a 10-bit PWM output.
-#: The optional factors (weights, filter, tracking) only matter in layouts that have them.
+#: plus the largest factors and integral limits the controller accepts, a 10-bit PWM output, and
+#: integral limits a few counts wide in any scaling, which the integral crosses both ways while the
+#: output is within its limits. The optional factors (weights, filter, tracking) only matter in
+#: layouts that have them.
 GAIN_SETS = (
     GainSet("moderate", PidParams(128, 16, 64, -INT16_MAX, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
                                   64, 32, 40000, 20000)),
@@ -31,6 +33,8 @@ GAIN_SETS = (
     GainSet("maximum", PidParams(32767, 32767, 32767, INT16_MIN, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
                                  32767, 32767, UNIT_FRACTION_MAX, UNIT_FRACTION_MAX)),
     GainSet("pwm", PidParams(256, 13107, 512, 0, 1023, 0, 1023 << 15, 128, 256, 52429, 21845)),
+    GainSet("tight-integral", PidParams(1024, 8192, 256, -INT16_MAX, INT16_MAX, -(1 << 12), 1 << 12,
+                                        512, 128, 30000, 40000)),
 )
 
 _EXTREMES = (INT16_MIN, INT16_MIN + 1, -1, 0, 1, INT16_MAX - 1, INT16_MAX)

@@ -1,0 +1,136 @@
+/*
+ * pid_terms_int64.inc: the int64 arithmetic of the layouts with weights, the filter, back-calculation
+ * or a 64-bit integral, shared by their C step and their mode-change step. P + D may need 33 bits, so
+ * it is formed in int64, where exactness is simplest to show, and then limited to ±2^30, which changes
+ * no output: beyond that the output is the limit by sign whatever the integral (within ±2^29 in the
+ * sum's units). The integral is formed in int64; a layout with PID_WIDE_INTEGRAL keeps it in 64 bits.
+ * Everything else is int32 with the bounds noted. Compiled by pid.c once per layout; the names below
+ * are that layout's.
+ */
+#if !PID_KERNEL_LAYOUT
+
+#define proportional_term PID_LAYOUT_NAME(proportional_term)
+#define proportional_derivative PID_LAYOUT_NAME(proportional_derivative)
+#define add_scaled PID_LAYOUT_NAME(add_scaled)
+#define add_to_integral PID_LAYOUT_NAME(add_to_integral)
+#define integrate_increment PID_LAYOUT_NAME(integrate_increment)
+#define integral_in_sum PID_LAYOUT_NAME(integral_in_sum)
+
+/* The P term of the model at (setpoint, measurement), exactly: below 2^31 in magnitude. */
+static int64_t proportional_term(const pid_params_t *params, int16_t setpoint, int16_t measurement)
+{
+    int64_t raw;
+
+#if PID_SETPOINT_WEIGHT_P == PID_WEIGHT_FRACTION
+    raw = (int64_t)multiply_factor(params->p_setpoint_factor, setpoint) - multiply_factor(params->p_factor, measurement);
+#else
+    if (PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ONE) {
+        raw = multiply_factor(params->p_factor, (int32_t)setpoint - measurement);
+    } else {
+        raw = -(int64_t)multiply_factor(params->p_factor, measurement);
+    }
+#endif
+    return PID_DIRECTION(raw) >> PID_P_SHIFT_DOWN;
+}
+
+/* P + D of the model, exactly, in int64; updates the filter and the input history. */
+static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    const pid_params_t *params = &state->params;
+    int64_t derivative = 0;
+
+    if (!(state->flags & PID_FLAG_HAS_LAST)) {
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
+        state->last_setpoint = setpoint;
+#endif
+        state->last_measurement = measurement;
+        state->flags |= PID_FLAG_HAS_LAST;
+    }
+    if (PID_DERIVATIVE_ACTION) {
+        /* Differences of int16 values are formed in int32: on AVR, int is 16 bits. */
+        derivative = multiply_factor(params->d_factor, (int32_t)state->last_measurement - measurement);
+#if PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ONE
+        derivative += multiply_factor(params->d_factor, (int32_t)setpoint - state->last_setpoint);
+#elif PID_SETPOINT_WEIGHT_D == PID_WEIGHT_FRACTION
+        derivative += multiply_factor(params->d_setpoint_factor, (int32_t)setpoint - state->last_setpoint);
+#endif
+        derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_DOWN;
+    }
+#if PID_DERIVATIVE_FILTER
+    {
+        /*
+         * The state, derivative + derivative_fraction/2^16, is 16 bits finer than the sum, so a step of
+         * the filter that moves it by less than one of the sum's units is not lost. With the state's
+         * distance to the target d·2^16 − fraction, the step is floor((d·2^16 − fraction)·f / 2^16)
+         * = d·f − ceil(fraction·f / 2^16), and d·f splits into floor(d·f / 2^16)·2^16 and its low 16
+         * bits: all int32. The state moves part of the way to the target, so it stays within ±(2^30 − 1)
+         * and |d| < 2^31.
+         */
+        int32_t target = (int32_t)clamp_int64(derivative, 1 - PID_DECISIVE, PID_DECISIVE - 1);
+        int32_t distance = target - state->derivative;
+        uint16_t fraction = state->derivative_fraction;
+        uint16_t product_low = (uint16_t)((uint16_t)(uint32_t)distance * params->filter_factor);
+        uint16_t taken = (uint16_t)(((uint32_t)fraction * params->filter_factor + 0xFFFFu) >> 16);
+        int32_t low = (int32_t)fraction + product_low - taken;
+
+        state->derivative += scale_by_fraction(distance, params->filter_factor) + (low >> 16);
+        state->derivative_fraction = (uint16_t)((uint32_t)low & 0xFFFFu);
+        derivative = state->derivative;
+    }
+#endif
+#if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
+    state->last_setpoint = setpoint;
+#endif
+    state->last_measurement = measurement;
+    return proportional_term(params, setpoint, measurement) + derivative;
+}
+
+/*
+ * The integral plus value·2^PID_INTEGRAL_SHIFT_DOWN for |value| <= 2^30, value in the sum's units: a
+ * 32-bit integral in int32 (a shifted value of 2^30 or more outweighs any integral, |limits| <= 2^29
+ * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (below 2^62).
+ */
+static void add_scaled(pid_state_t *state, int32_t value)
+{
+#if PID_WIDE_INTEGRAL
+    settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_DOWN));
+#else
+    const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
+
+    if (value >= decisive) {
+        state->integral = state->params.integral_max;
+    } else if (value <= -decisive) {
+        state->integral = state->params.integral_min;
+    } else {
+        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
+    }
+#endif
+}
+
+/* add_scaled() for any int64 value: one beyond ±2^30 takes the integral to the same limit as ±2^30. */
+static void add_to_integral(pid_state_t *state, int64_t value)
+{
+    add_scaled(state, (int32_t)clamp_int64(value, -PID_DECISIVE, PID_DECISIVE));
+}
+
+/* clamp(integral + increment, limits) for |increment| < 2^31; int32 for a 32-bit integral. */
+PID_INLINE void integrate_increment(pid_state_t *state, int32_t increment)
+{
+#if PID_WIDE_INTEGRAL
+    settle_integral(state, state->wide_integral + increment);
+#else
+    state->integral = integrate(&state->params, state->integral, increment);
+#endif
+}
+
+/* floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN): within ±2^29, the limits in the sum's units. */
+PID_INLINE int32_t integral_in_sum(const pid_state_t *state)
+{
+#if PID_WIDE_INTEGRAL
+    return (int32_t)(state->wide_integral >> PID_INTEGRAL_SHIFT_DOWN);
+#else
+    return state->integral >> PID_INTEGRAL_SHIFT_DOWN;
+#endif
+}
+
+#endif /* !PID_KERNEL_LAYOUT */
