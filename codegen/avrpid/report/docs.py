@@ -328,7 +328,8 @@ the scenario's bound. The CPU load is the busiest sample period's awake cycles o
 ## Reading the tables
 
 - **Which code runs.** The assembly kernel serves the layouts without fractional setpoint weights, a
-  derivative filter or back-calculation, on every AVR core with MOVW; every other layout, the reduced
+  derivative filter or back-calculation, with a 32-bit integral or a 64-bit one shifted down by 8 or 16
+  bits (which it adds and clamps in 48 bits), on every AVR core with MOVW; every other layout, the reduced
   AVRtiny cores, the host and any build with `-DPID_PORTABLE_C` run the C in `pid.c`. Both are
   bit-exact against the model in every row. The kernel is the same code at -Os and -O2.
 - **Cores without MUL.** On the ATtiny85 the kernel multiplies by shift and add, which costs a cycle
