@@ -185,12 +185,24 @@ def test_controllers_of_one_layout_share_one_copy_of_the_code() -> None:
     assert not any(name.endswith("_l1") for name in names)
 
 
-def test_layouts_of_one_firmware_share_init_and_set_params() -> None:
-    """Only the arithmetic is per layout: each layout's pid_init and pid_set_params pass its facts to one
-    shared implementation."""
-    elf = avrbuild.vector_runner(Target("atmega328p", "-Os"), mixed_header("cascade"))
+@pytest.mark.parametrize("name", [name for name, count in EXPECTED_LAYOUTS.items() if count > 1])
+def test_layouts_of_one_firmware_share_all_but_their_arithmetic(name: str) -> None:
+    """Each layout's pid_init and pid_set_params, and the mode-change step of each layout with the
+    kernel's features, pass its facts to one shared implementation; only the steps and the other
+    layouts' mode-change steps are per layout."""
+    elf = avrbuild.vector_runner(Target("atmega328p", "-Os"), mixed_header(name))
     symbols = avrbuild.symbols(elf)
-    for name in ("pid_init", "pid_set_params"):
-        assert all(symbols[f"{name}_l{index}"].size <= 16 for index in (0, 1)), name
-    shared = [name for name in symbols if name.split(".")[0] in ("init_any_layout", "set_params_any_layout")]
-    assert len(shared) == 2, shared
+    layouts, _ = header.controllers_of(controllers(name))
+    kernel = [index for index, layout in enumerate(layouts) if layout.kernel_features]
+    assert kernel and len(kernel) < len(layouts)  # the files mix both kinds
+    for index in range(len(layouts)):
+        assert symbols[f"pid_init_l{index}"].size <= 16 and symbols[f"pid_set_params_l{index}"].size <= 16
+        assert (symbols[f"pid_step_special_l{index}"].size <= 16) == (index in kernel), index
+    copies = [symbol.split(".")[0] for symbol in symbols]
+    for shared in ("init_any_layout", "set_params_any_layout", "step_special_kernel_layout"):
+        assert copies.count(shared) == 1, shared
+    per_layout = {re.sub(r"_l\d$", "", symbol) for symbol in copies if re.search(r"_l\d$", symbol)}
+    assert per_layout <= {"pid_init", "pid_set_params", "pid_step", "pid_step_special", "proportional_derivative",
+                          "add_scaled", "kernel_layout"}, per_layout
+    # A kernel layout's facts for the shared step are data: a few bytes, not code.
+    assert all(symbols[name].size <= 8 for name in symbols if name.startswith("kernel_layout_l"))

@@ -80,7 +80,7 @@ class Layout:
     @property
     def runs_assembly_kernel(self) -> bool:
         """Whether AVR cores use pid_step_avr.S for this layout (pid_internal.h decides the same)."""
-        return self.int32_features and self.kernel_shifts
+        return self.kernel_features and self.kernel_shifts
 
     @property
     def kernel_shifts(self) -> bool:
@@ -92,8 +92,9 @@ class Layout:
         return self.integral_shift_down in BYTE_SHIFTS
 
     @property
-    def int32_features(self) -> bool:
-        """b of 0 or 1, c = 0, no filter, clamping: what the int32 arithmetic (kernel and its C) covers."""
+    def kernel_features(self) -> bool:
+        """b of 0 or 1, c = 0, no filter, clamping: what the kernel, the int32 C and the shared
+        mode-change step cover (pid_internal.h's PID_KERNEL_FEATURES)."""
         return (self.setpoint_weight_p in ("one", "zero") and self.setpoint_weight_d == "zero"
                 and not self.derivative_filter and not self.back_calculation)
 

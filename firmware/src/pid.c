@@ -3,15 +3,17 @@
  * @brief The implementation unit of pid.h: compile this file (and pid_step_avr.S on AVR) once, with
  *        the directory of the generated pid_config.h on the include path. Specification: avrpid.model.
  *
- * The functions that do not depend on the layout are here. Those that do are in the .inc bodies,
- * each one implementation under one whole-file condition, compiled once per layout of pid_config.h:
- * - pid_layout.inc: the layout's pid_init() and pid_set_params(), which call the shared ones here;
- * - pid_kernel_terms.inc, pid_special_int32.inc, pid_step_int32.inc: the int32 arithmetic of the
- *   kernel layouts, their mode-change step, and their C pid_step() where the assembly kernel does
- *   not run;
- * - pid_terms_int64.inc, pid_special_int64.inc, pid_step_int64.inc: the same for weights, the filter,
- *   back-calculation and a 64-bit integral (whose pid_step() with the kernel's features is the
- *   assembly kernel's on AVR).
+ * The functions that do not depend on the layout are here, with pid_init(), pid_set_params() and
+ * the mode-change step of the layouts with the kernel's features, which take the layout's facts as
+ * arguments. The rest is in the .inc bodies, each one implementation under one whole-file condition,
+ * compiled once per layout of pid_config.h:
+ * - pid_layout.inc: the layout's pid_init() and pid_set_params(), which pass its facts to the shared ones;
+ * - pid_special_kernel.inc: likewise its mode-change step, with the kernel's features;
+ * - pid_step_int32.inc: the C pid_step() of those layouts with a 32-bit integral, where the assembly
+ *   kernel does not run (the int32 terms it uses are in pid_internal.h);
+ * - pid_terms_int64.inc, pid_special_int64.inc, pid_step_int64.inc: the int64 arithmetic of weights,
+ *   the filter, back-calculation and a 64-bit integral, the mode-change step without the kernel's
+ *   features, and the C pid_step() (on AVR the kernel's, with its features and a 48-bit integral).
  */
 #include <stddef.h>
 
@@ -75,6 +77,8 @@ void pid_reset_integrator(pid_state_t *state)
 #define PID_OPTION_INTEGRAL_ACTION 0x01u
 #define PID_OPTION_DERIVATIVE_ACTION 0x02u
 #define PID_OPTION_WIDE_INTEGRAL 0x04u
+#define PID_OPTION_REVERSE_ACTING 0x08u
+#define PID_OPTION_P_ON_MEASUREMENT 0x10u
 
 /* clamp(value, the integral's limits), stored as the integral: the 64-bit one with a wide integral. */
 static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
@@ -165,16 +169,117 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
                                                 state->params.output_max);
 }
 
-/* Each pass compiles the bodies for one layout; PID_STEP_INLINE is chosen per layout. */
+#if PID_ANY_LAYOUT(PID_KERNEL_FEATURES_OF)
+/* What the mode-change step shared by the layouts with the kernel's features needs of one of them. */
+typedef struct {
+    int16_t (*step)(pid_state_t *state, int16_t setpoint, int16_t measurement);
+    uint8_t sum_shift;
+    uint8_t p_shift_down;
+    uint8_t d_shift_down;
+    uint8_t integral_shift_down;
+    uint8_t options;
+} pid_kernel_layout_t;
+
+/*
+ * The integral = clamp(base + value·2^shift, its limits), base 0 or (keep) the integral, for |value| <=
+ * 2^30 in the sum's units. A 32-bit integral in int32: a shifted value of 2^30 or more outweighs any
+ * integral (|limits| <= 2^29), so it goes to the limit by its sign. A 64-bit one in int64: below 2^63.
+ */
+PID_NOINLINE static void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
+{
+    const pid_params_t *params = &state->params;
+    int32_t decisive;
+
+#if PID_HAS_WIDE_INTEGRAL
+    if (options & PID_OPTION_WIDE_INTEGRAL) {
+        settle_any_integral(state, (keep ? state->wide_integral : 0) + scale_up(value, shift), options);
+        return;
+    }
+#endif
+    (void)options;
+    decisive = (int32_t)1 << (30 - shift);
+    if (value >= decisive) {
+        state->integral = params->integral_max;
+    } else if (value <= -decisive) {
+        state->integral = params->integral_min;
+    } else {
+        state->integral = integrate(params, keep ? state->integral : 0, (int32_t)((uint32_t)value << shift));
+    }
+}
+
+/* The int32 terms of pid_internal.h with a layout's facts at run time; one copy each, for the step below. */
+PID_NOINLINE static int32_t proportional_of(int16_t p_factor, pid_difference_t error, int16_t measurement,
+                                            uint8_t shift_down, uint8_t options)
+{
+    return kernel_proportional(p_factor, error, measurement, shift_down,
+                               (uint8_t)(options & PID_OPTION_P_ON_MEASUREMENT),
+                               (uint8_t)(options & PID_OPTION_REVERSE_ACTING));
+}
+
+PID_NOINLINE static int32_t limited_sum_of(int32_t a, int32_t b)
+{
+    return limited_sum(a, b);
+}
+
+/*
+ * The mode-change step of every layout with the kernel's features, 32-bit integral or wide: pid_step()
+ * hands over to it in manual mode and after pid_set_params(). P and D are formed as in the C step, and
+ * P + D is used limited to ±2^30, as is the P change of a gain change; that changes nothing, because
+ * beyond it the integral goes to a limit either way (|limits| <= 2^29 in the sum's units).
+ */
+PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoint, int16_t measurement,
+                                              const pid_kernel_layout_t *layout)
+{
+    const pid_params_t *params = &state->params;
+    uint8_t options = layout->options;
+    uint8_t reverse = (uint8_t)(options & PID_OPTION_REVERSE_ACTING);
+    pid_difference_t error = directed_difference(setpoint, measurement, reverse);
+
+    if (state->flags & PID_FLAG_MANUAL) {
+        int32_t derivative = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
+                                               (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
+        int32_t limited = limited_sum_of(proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options), derivative);
+        /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31
+         * (|manual_output|·2^sum_shift <= 2^28). It follows the parameters in force, so a pending change
+         * has nothing left to take over. */
+        int32_t wanted = (int32_t)((uint32_t)(int32_t)state->manual_output << layout->sum_shift) - limited;
+
+        state->last_measurement = measurement;
+        add_to_any_integral(state, 0, clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE), layout->integral_shift_down,
+                            options);
+        state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
+        return state->manual_output;
+    }
+    if (state->flags & PID_FLAG_RETUNE) {
+        int16_t output;
+        int32_t before;
+        int32_t after;
+
+        /* This step with the old gains and the new limits; the integral then takes over the P change. */
+        state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
+        swap_gains(state);
+        output = layout->step(state, setpoint, measurement);
+        swap_gains(state);
+        before = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
+        after = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+        /* |after| < 2^31, so negating it is exact. */
+        add_to_any_integral(state, 1, limited_sum_of(before, -after), layout->integral_shift_down, options);
+        return output;
+    }
+    state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
+    return layout->step(state, setpoint, measurement);
+}
+#endif
+
+/* Each pass compiles the bodies for one layout. */
 #define PID_LAYOUT_INDEX 0
 #include "pid_layout.inc"
-#include "pid_kernel_terms.inc"
-#include "pid_special_int32.inc"
+#include "pid_special_kernel.inc"
 #include "pid_step_int32.inc"
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_STEP_INLINE
+#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -182,13 +287,12 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #if PID_LAYOUT_COUNT > 1
 #define PID_LAYOUT_INDEX 1
 #include "pid_layout.inc"
-#include "pid_kernel_terms.inc"
-#include "pid_special_int32.inc"
+#include "pid_special_kernel.inc"
 #include "pid_step_int32.inc"
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_STEP_INLINE
+#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -197,13 +301,12 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #if PID_LAYOUT_COUNT > 2
 #define PID_LAYOUT_INDEX 2
 #include "pid_layout.inc"
-#include "pid_kernel_terms.inc"
-#include "pid_special_int32.inc"
+#include "pid_special_kernel.inc"
 #include "pid_step_int32.inc"
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_STEP_INLINE
+#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -212,13 +315,12 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 #if PID_LAYOUT_COUNT > 3
 #define PID_LAYOUT_INDEX 3
 #include "pid_layout.inc"
-#include "pid_kernel_terms.inc"
-#include "pid_special_int32.inc"
+#include "pid_special_kernel.inc"
 #include "pid_step_int32.inc"
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_STEP_INLINE
+#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX

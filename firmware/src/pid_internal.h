@@ -39,9 +39,11 @@
  * 1 when the layout has the features the kernel implements: setpoint weight b of 0 or 1, c = 0, no
  * derivative filter and clamping anti-windup.
  */
-#define PID_KERNEL_FEATURES                                                                      \
-    (PID_SETPOINT_WEIGHT_P != PID_WEIGHT_FRACTION && PID_SETPOINT_WEIGHT_D == PID_WEIGHT_ZERO && \
-     !PID_DERIVATIVE_FILTER && PID_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP)
+#define PID_KERNEL_FEATURES_OF(k)                                                                        \
+    (PID_L##k##_SETPOINT_WEIGHT_P != PID_WEIGHT_FRACTION && PID_L##k##_SETPOINT_WEIGHT_D == PID_WEIGHT_ZERO && \
+     !PID_L##k##_DERIVATIVE_FILTER && PID_L##k##_ANTI_WINDUP == PID_ANTI_WINDUP_CLAMP)
+#define PID_EXPANDED_KERNEL_FEATURES_OF(k) PID_KERNEL_FEATURES_OF(k)
+#define PID_KERNEL_FEATURES PID_EXPANDED_KERNEL_FEATURES_OF(PID_LAYOUT_INDEX)
 /* 1 when the int32 arithmetic covers the layout: the kernel's features and a 32-bit integral. Every
  * other layout's C is the int64 one. */
 #define PID_KERNEL_LAYOUT (PID_KERNEL_FEATURES && !PID_WIDE_INTEGRAL)
@@ -119,8 +121,10 @@ typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64
  */
 #if defined(__GNUC__)
 #define PID_INLINE __attribute__((always_inline)) static inline
+#define PID_NOINLINE __attribute__((noinline))
 #else
 #define PID_INLINE static inline
+#define PID_NOINLINE
 #endif
 
 /*
@@ -218,6 +222,87 @@ PID_INLINE int32_t scale_by_fraction(int32_t value, uint16_t fraction)
     return (int32_t)high * fraction + (int32_t)(((uint32_t)low * fraction) >> 16);
 }
 
+/*
+ * The int32 terms of the layouts with the kernel's features, for their C step and their mode-change
+ * step. Each takes the layout's facts as arguments: the C step passes its constants, which fold away;
+ * the mode-change step, shared by those layouts, passes them at run time.
+ */
+
+/* s·(minuend − subtrahend), with s = −1 for reverse action: the subtraction the other way round. */
+PID_INLINE pid_difference_t directed_difference(int16_t minuend, int16_t subtrahend, uint8_t reverse)
+{
+    pid_difference_t difference;
+
+    if (reverse) {
+        difference.low = (uint16_t)((uint16_t)subtrahend - (uint16_t)minuend);
+        difference.negative = (uint8_t)(subtrahend < minuend);
+    } else {
+        difference.low = (uint16_t)((uint16_t)minuend - (uint16_t)subtrahend);
+        difference.negative = (uint8_t)(minuend < subtrahend);
+    }
+    return difference;
+}
+
+/*
+ * factor·difference for a factor 0..32767, exactly (below 2^31): a negative difference is its low
+ * bits minus 2^16, so the product is the unsigned one minus factor·2^16, modulo 2^32.
+ */
+PID_INLINE int32_t multiply_difference(int16_t factor, pid_difference_t difference)
+{
+    uint32_t product = (uint32_t)(uint16_t)factor * difference.low;
+
+    if (difference.negative) {
+        product -= (uint32_t)(uint16_t)factor << 16;
+    }
+    return (int32_t)product;
+}
+
+/* clamp(a + b, ±2^30) for any int32 a and b, exactly: a wrapped sum that lost its sign is beyond it. */
+PID_INLINE int32_t limited_sum(int32_t a, int32_t b)
+{
+    uint32_t sum = (uint32_t)a + (uint32_t)b;
+
+    if ((top_byte((uint32_t)a) ^ top_byte(sum)) & (top_byte((uint32_t)b) ^ top_byte(sum)) & 0x80u) {
+        return (a < 0) ? -PID_DECISIVE : PID_DECISIVE;
+    }
+    {
+        /* No overflow, so the sum is representable and the conversion exact. */
+        int32_t exact = (top_byte(sum) & 0x80u) ? -(int32_t)(~sum) - 1 : (int32_t)sum;
+
+        if (!within_2_30(exact)) {
+            return (exact < 0) ? -PID_DECISIVE : PID_DECISIVE;
+        }
+        return exact;
+    }
+}
+
+/*
+ * The P term for e = s·(r − y) with b = 1, or for −s·y with b = 0 (on_measurement), exactly: below
+ * 2^31 in magnitude.
+ */
+PID_INLINE int32_t kernel_proportional(int16_t p_factor, pid_difference_t error, int16_t measurement,
+                                       uint8_t shift_down, uint8_t on_measurement, uint8_t reverse)
+{
+    if (!on_measurement) {
+        return multiply_difference(p_factor, error) >> shift_down;
+    }
+    return multiply_difference(p_factor, directed_difference(0, measurement, reverse)) >> shift_down;
+}
+
+/* The D term from the history (0 on the first step), exactly: below 2^31. */
+PID_INLINE int32_t kernel_derivative(const pid_state_t *state, int16_t measurement, uint8_t shift_down,
+                                     uint8_t reverse, uint8_t derivative_action)
+{
+    /* On the first step y(n−1) is unknown; a zero difference avoids AVR221's derivative kick. */
+    int16_t last = (state->flags & PID_FLAG_HAS_LAST) ? state->last_measurement : measurement;
+
+    if (!derivative_action) {
+        return 0;
+    }
+    return multiply_difference(state->params.d_factor, directed_difference(last, measurement, reverse)) >>
+           shift_down;
+}
+
 /* Conditional integration: is e pushing an output that the last step clamped further into its limit? */
 PID_INLINE uint8_t pushes_further(uint8_t flags, uint8_t error_negative)
 {
@@ -252,7 +337,7 @@ PID_INLINE void save_gains(pid_state_t *state)
     } while (0)
 
 /* Exchange the gains in force with those kept by pid_set_params(): the step of a change runs between two. */
-static void swap_gains(pid_state_t *state)
+PID_NOINLINE static void swap_gains(pid_state_t *state)
 {
     PID_SWAP(int16_t, state->retune_p_factor, state->params.p_factor);
     PID_SWAP(int16_t, state->retune_i_factor, state->params.i_factor);

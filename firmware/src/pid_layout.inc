@@ -29,10 +29,12 @@ PID_INLINE void settle_integral(pid_state_t *state, int64_t value)
 #endif
 }
 
-/* What the shared pid_init() and pid_set_params() need to know of this layout. */
-#define PID_LAYOUT_OPTIONS                                                               \
-    ((PID_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                           \
-     (PID_DERIVATIVE_ACTION ? PID_OPTION_DERIVATIVE_ACTION : 0u) | (PID_WIDE_INTEGRAL ? PID_OPTION_WIDE_INTEGRAL : 0u))
+/* What the code every layout shares needs to know of this one. */
+#define PID_LAYOUT_OPTIONS                                                                                     \
+    ((PID_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                                                 \
+     (PID_DERIVATIVE_ACTION ? PID_OPTION_DERIVATIVE_ACTION : 0u) | (PID_WIDE_INTEGRAL ? PID_OPTION_WIDE_INTEGRAL : 0u) | \
+     (PID_REVERSE_ACTING ? PID_OPTION_REVERSE_ACTING : 0u) |                                                   \
+     (PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO ? PID_OPTION_P_ON_MEASUREMENT : 0u))
 
 void pid_init(pid_state_t *state, const pid_params_t *params)
 {
@@ -44,4 +46,3 @@ void pid_set_params(pid_state_t *state, const pid_params_t *params)
     set_params_any_layout(state, params, PID_SUM_SHIFT, PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
 }
 
-#undef PID_LAYOUT_OPTIONS

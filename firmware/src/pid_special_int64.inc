@@ -1,9 +1,40 @@
 /*
- * pid_special_int64.inc: the mode-change step of the layouts pid_terms_int64.inc covers, for their C
- * step and the assembly kernel alike: pid_step() hands over to it in manual mode and after
- * pid_set_params(). Compiled by pid.c once per layout.
+ * pid_special_int64.inc: the mode-change step of the layouts with weights, the filter or
+ * back-calculation: pid_step() hands over to it in manual mode and after pid_set_params(). Compiled by
+ * pid.c once per layout; the names below are that layout's.
  */
-#if !PID_KERNEL_LAYOUT
+#if !PID_KERNEL_FEATURES
+
+#define add_scaled PID_LAYOUT_NAME(add_scaled)
+#define add_to_integral PID_LAYOUT_NAME(add_to_integral)
+
+/*
+ * The integral plus value·2^PID_INTEGRAL_SHIFT_DOWN for |value| <= 2^30, value in the sum's units: a
+ * 32-bit integral in int32 (a shifted value of 2^30 or more outweighs any integral, |limits| <= 2^29
+ * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (below 2^62).
+ */
+static void add_scaled(pid_state_t *state, int32_t value)
+{
+#if PID_WIDE_INTEGRAL
+    settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_DOWN));
+#else
+    const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
+
+    if (value >= decisive) {
+        state->integral = state->params.integral_max;
+    } else if (value <= -decisive) {
+        state->integral = state->params.integral_min;
+    } else {
+        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
+    }
+#endif
+}
+
+/* add_scaled() for any int64 value: one beyond ±2^30 takes the integral to the same limit as ±2^30. */
+static void add_to_integral(pid_state_t *state, int64_t value)
+{
+    add_scaled(state, (int32_t)clamp_int64(value, -PID_DECISIVE, PID_DECISIVE));
+}
 
 int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
@@ -37,4 +68,4 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
     return pid_step(state, setpoint, measurement);
 }
 
-#endif /* !PID_KERNEL_LAYOUT */
+#endif /* !PID_KERNEL_FEATURES */

@@ -61,11 +61,13 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
      * added to it, as the kernel does: only that sum and the error live through the next product,
      * and the clamped integral goes straight into the total.
      */
-    error = directed_difference(setpoint, measurement);
-    sum = kernel_derivative(state, measurement);
+    error = directed_difference(setpoint, measurement, PID_REVERSE_ACTING);
+    sum = kernel_derivative(state, measurement, PID_D_SHIFT_DOWN, PID_REVERSE_ACTING, PID_DERIVATIVE_ACTION);
     state->last_measurement = measurement;
     /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
-    sum = limited_sum(kernel_proportional(params->p_factor, error, measurement), sum);
+    sum = limited_sum(kernel_proportional(params->p_factor, error, measurement, PID_P_SHIFT_DOWN,
+                                          PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO, PID_REVERSE_ACTING),
+                      sum);
     /* The flags and the integral are read again here rather than kept in saved registers. */
     PID_COMPILER_BARRIER();
     integral = state->integral;

@@ -1,18 +1,16 @@
 /*
  * pid_terms_int64.inc: the int64 arithmetic of the layouts with weights, the filter, back-calculation
- * or a 64-bit integral, shared by their C step and their mode-change step. P + D may need 33 bits, so
- * it is formed in int64, where exactness is simplest to show, and then limited to ±2^30, which changes
- * no output: beyond that the output is the limit by sign whatever the integral (within ±2^29 in the
- * sum's units). The integral is formed in int64; a layout with PID_WIDE_INTEGRAL keeps it in 64 bits.
- * Everything else is int32 with the bounds noted. Compiled by pid.c once per layout; the names below
- * are that layout's.
+ * or a 64-bit integral, for their C step and, without the kernel's features, their mode-change step
+ * (pid.c's serves the others). P + D may need 33 bits, so it is formed in int64, where exactness is
+ * simplest to show, and then limited to ±2^30, which changes no output: beyond that the output is the
+ * limit by sign whatever the integral (within ±2^29 in the sum's units). The integral is formed in
+ * int64; a layout with PID_WIDE_INTEGRAL keeps it in 64 bits. Everything else is int32 with the bounds
+ * noted. Compiled by pid.c once per layout; the names below are that layout's.
  */
-#if !PID_KERNEL_LAYOUT
+#if !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP
 
 #define proportional_term PID_LAYOUT_NAME(proportional_term)
 #define proportional_derivative PID_LAYOUT_NAME(proportional_derivative)
-#define add_scaled PID_LAYOUT_NAME(add_scaled)
-#define add_to_integral PID_LAYOUT_NAME(add_to_integral)
 #define integrate_increment PID_LAYOUT_NAME(integrate_increment)
 #define integral_in_sum PID_LAYOUT_NAME(integral_in_sum)
 
@@ -85,34 +83,6 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
     return proportional_term(params, setpoint, measurement) + derivative;
 }
 
-/*
- * The integral plus value·2^PID_INTEGRAL_SHIFT_DOWN for |value| <= 2^30, value in the sum's units: a
- * 32-bit integral in int32 (a shifted value of 2^30 or more outweighs any integral, |limits| <= 2^29
- * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (below 2^62).
- */
-static void add_scaled(pid_state_t *state, int32_t value)
-{
-#if PID_WIDE_INTEGRAL
-    settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_DOWN));
-#else
-    const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
-
-    if (value >= decisive) {
-        state->integral = state->params.integral_max;
-    } else if (value <= -decisive) {
-        state->integral = state->params.integral_min;
-    } else {
-        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
-    }
-#endif
-}
-
-/* add_scaled() for any int64 value: one beyond ±2^30 takes the integral to the same limit as ±2^30. */
-static void add_to_integral(pid_state_t *state, int64_t value)
-{
-    add_scaled(state, (int32_t)clamp_int64(value, -PID_DECISIVE, PID_DECISIVE));
-}
-
 /* clamp(integral + increment, limits) for |increment| < 2^31; int32 for a 32-bit integral. */
 PID_INLINE void integrate_increment(pid_state_t *state, int32_t increment)
 {
@@ -133,4 +103,4 @@ PID_INLINE int32_t integral_in_sum(const pid_state_t *state)
 #endif
 }
 
-#endif /* !PID_KERNEL_LAYOUT */
+#endif /* !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */
