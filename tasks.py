@@ -73,8 +73,13 @@ def _demo(config_file: str, optimisation: str) -> Path:
 
 @task(pre=[check_toolchain])
 def size(c: Context, config_file: str = _relative(DEFAULT_CONFIG)) -> None:
-    """Print avr-size of the demo firmware and the bytes of pid_step with the libgcc helpers it calls."""
+    """Print avr-size of the demo firmware, the bytes of pid_step with the libgcc helpers it calls, and
+    what several controllers in one firmware cost against one build each."""
+    from avrpid.report import footprint
+
     _, text = reports.size_report(_demo(config_file, "-Os"))
+    print(text)
+    _, text = footprint.footprint_report()
     print(text)
 
 
@@ -84,11 +89,11 @@ def cycles(c: Context, check: bool = False) -> None:
 
     The budget configuration (firmware/config/default.toml: PID, output limits, clamping) runs on
     ATmega328P -Os/-O2 and ATtiny85 -Os, each with the assembly kernel and with the portable C; the
-    same loop with every feature on, and as a PI, on ATmega328P -Os. Kernel rows also give the longest
-    path through the kernel ("bound"). With --check, fail unless every build is bit-exact, the workload
-    runs all of each kernel both ways at every branch, every gated cycle budget holds (the
-    kernel's 200 cycles on ATmega328P at -Os and -O2, by its worst case and by its longest path, and 700
-    on ATtiny85), and pid_step with its helpers fits 420 bytes.
+    same loop with every feature on, as a PI, and as a PI whose integral needs 48 bits, on ATmega328P -Os
+    (the last also on ATtiny85). Kernel rows also give the longest path through the kernel ("bound").
+    With --check, fail unless every build is bit-exact, the workload runs all of each kernel both ways at
+    every branch, every gated cycle budget of reports.CYCLE_BUDGETS holds (by the worst case and, where
+    there is one, by the longest path), and pid_step with its helpers fits reports.SIZE_BUDGET.
     """
     rows, text = reports.cycle_report()
     print(text)

@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from avrpid.gen import config as config_module
-from avrpid.report import pil_report, reports
+from avrpid.report import footprint, pil_report, reports
+from avrpid.report.footprint import FootprintRow
 from avrpid.report.reports import Anchor, CycleRow, SizeRow
 from avrpid.sim import vectors
 from avrpid.targets import avrbuild
@@ -58,9 +59,11 @@ class MissingMeasurements(RuntimeError):
 
 
 def measure(progress: TextIO | None = sys.stderr) -> None:
-    """Write cycles.json, size.json and pil.json (every default scenario) with the tasks' report functions."""
+    """Write cycles.json, size.json, footprint.json and pil.json (every default scenario) with the tasks'
+    report functions."""
     reports.cycle_report()
     reports.size_report(_demo())
+    footprint.footprint_report()
     pil_report.write_json(pil_report.run_all(pil_report.default_scenarios(), progress))
 
 
@@ -78,6 +81,7 @@ def _demo() -> Path:
 class Measurements:
     cycles: list[CycleRow]
     sizes: list[SizeRow]
+    footprints: list[FootprintRow]
     pil: list[dict[str, Any]]
 
 
@@ -95,7 +99,7 @@ def _json(path: Path) -> list[dict[str, Any]]:
 
 def load(directory: Path = REPORTS) -> Measurements:
     measurements = Measurements(_rows(directory / "cycles.json", CycleRow), _rows(directory / "size.json", SizeRow),
-                                _json(directory / "pil.json"))
+                                _rows(directory / "footprint.json", FootprintRow), _json(directory / "pil.json"))
     scenarios = {entry["scenario"] for entry in measurements.pil}
     expected = {path.stem for path in pil_report.default_scenarios()}
     if scenarios != expected:
@@ -240,6 +244,13 @@ def size_table(measurements: Measurements) -> str:
                    "`pid_step_special`", "RAM: `pid_state_t` + `pid_params_t`"], rows)
 
 
+def footprint_table(measurements: Measurements) -> str:
+    rows = [[row.firmware, str(row.controllers), str(row.layouts), str(row.code), str(row.separately),
+             f"{row.library_data} + {row.states}"] for row in measurements.footprints]
+    return _table(["firmware", "controllers", "layouts", "avrpid code, bytes", "one build per controller, summed",
+                   "RAM: avrpid's data + states"], rows)
+
+
 def _check(entry: dict[str, Any], name: str) -> dict[str, Any] | None:
     return next((check for check in entry["checks"] if check["name"] == name), None)
 
@@ -316,6 +327,19 @@ RAM is per controller: `pid_state_t` holds its own normalised copy of `pid_param
 
 {size_table}
 
+## Several controllers
+
+A program that calls every function of each controller, on the {footprint_target}
+([`footprint.py`](../codegen/avrpid/report/footprint.py)): the bytes of avrpid's functions and the
+libgcc helpers they call, against the same controllers built one per firmware. Controllers of one
+layout share all its code. Layouts share `pid_init`, `pid_set_params`, manual mode and gain changes
+(for the kernel's features), so a second layout adds its own `pid_step`, three entry points of a few
+bytes, and its facts as data; the shared code is larger than one layout's alone by what taking those
+facts at run time costs. Every `pid_state_t` of a firmware holds the fields of every layout's
+features, so beside the 48-bit integral's layout the inner loop's state is as large as that one's.
+
+{footprint_table}
+
 ## Processor-in-the-loop
 
 The demo firmware in simavr against each scenario's plant ([pil.md](pil.md)). "firmware = host" compares
@@ -388,7 +412,8 @@ def render(measurements: Measurements | None = None) -> Documents:
     performance = _PERFORMANCE.format(
         method=PEER_METHOD, calls=_calls(measurements), gain_sets=len(vectors.GAIN_SETS),
         cycle_table=cycle_table(measurements), peer_table=peer_table(measurements),
-        size_table=size_table(measurements), pil_table=pil_table(measurements))
+        size_table=size_table(measurements), footprint_target=_build(footprint.TARGET.flags),
+        footprint_table=footprint_table(measurements), pil_table=pil_table(measurements))
     return Documents(performance, _headline(measurements))
 
 

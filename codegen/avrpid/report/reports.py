@@ -283,14 +283,14 @@ def measure_size(config: ReportConfig, target: Target) -> SizeRow:
                    symbols["runner_params"].size)
 
 
-def _write_json(name: str, rows: list) -> Path:
+def write_json(name: str, rows: list) -> Path:
     REPORTS.mkdir(parents=True, exist_ok=True)
     path = REPORTS / name
     path.write_text(json.dumps([asdict(row) for row in rows], indent=2) + "\n")
     return path
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def text_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(cell) for cell in column) for column in zip(header, *rows)]
     lines = [header, ["-" * width for width in widths], *rows]
     return "\n".join("  ".join(cell.rjust(width) for cell, width in zip(line, widths)) for line in lines)
@@ -315,12 +315,12 @@ def bound_cell(row: CycleRow) -> str:
 
 def cycle_report() -> tuple[list[CycleRow], str]:
     rows = [measure_cycles(config, target) for config in REPORT_CONFIGS for target in config.targets]
-    path = _write_json("cycles.json", rows)
+    path = write_json("cycles.json", rows)
     def peer_cell(figures: dict[str, Anchor], flags: str) -> str:
         anchor = figures.get(flags)
         return f"{anchor.cycles_min}-{anchor.cycles_max}" if anchor else "-"
 
-    table = _table(
+    table = text_table(
         ["configuration", "target", "runs", "calls", "min", "max", "mean", "bound", "bit-exact", "budget",
          *(f"{name.split(' `')[0]} min-max" for name in PEERS)],
         [[row.configuration, row.target, row.path, str(row.calls), str(row.minimum), str(row.maximum),
@@ -334,15 +334,18 @@ def cycle_report() -> tuple[list[CycleRow], str]:
 
 def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
     rows = [measure_size(config, target) for config in REPORT_CONFIGS for target in config.targets]
-    path = _write_json("size.json", rows)
+    path = write_json("size.json", rows)
     sections = avrbuild.section_sizes(demo_elf)
-    table = _table(
+    def peer_cell(figures: dict[str, Anchor], flags: str) -> str:
+        anchor = figures.get(flags)
+        return f"{anchor.bytes_alone} ({anchor.bytes_with_helpers})" if anchor and anchor.bytes_alone else "-"
+
+    table = text_table(
         ["configuration", "target", "pid_step", "+ helpers", "helpers", "special step", "RAM state+params",
-         "AVR221 (+ helpers)"],
+         *(f"{name.split(' `')[0]} (+ helpers)" for name in PEERS)],
         [[row.configuration, row.target, str(row.pid_step), str(row.with_helpers), " ".join(row.helpers) or "-",
           str(row.special_step), f"{row.state_ram}+{row.params_ram}",
-          f"{AVR221[row.flags].bytes_alone} ({AVR221[row.flags].bytes_with_helpers})"
-          if AVR221[row.flags].bytes_alone else "-"]
+          *(peer_cell(figures, row.flags) for figures in PEERS.values())]
          for row in rows],
     )
     return rows, (

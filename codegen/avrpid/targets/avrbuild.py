@@ -163,6 +163,7 @@ def vector_runner(target: Target, config_header: Path) -> Path:
 class Symbol:
     address: int  # flash byte address, or data address with avr-gcc's 0x800000 offset removed
     size: int  # 0 where the object file gave none
+    code: bool = False  # in .text (avr-nm's t or T)
 
 
 def symbols(elf: Path) -> dict[str, Symbol]:
@@ -172,7 +173,8 @@ def symbols(elf: Path) -> dict[str, Symbol]:
         if len(fields) in (3, 4):
             address = int(fields[0], 16)
             size = int(fields[1], 16) if len(fields) == 4 else 0
-            table[fields[-1]] = Symbol(address - 0x800000 if address >= 0x800000 else address, size)
+            table[fields[-1]] = Symbol(address - 0x800000 if address >= 0x800000 else address, size,
+                                       fields[-2] in ("t", "T"))
     return table
 
 
