@@ -108,7 +108,7 @@ static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_sh
                   uint8_t options)
 {
     pid_params_t *own = &state->params;
-    int32_t unit = (int32_t)1 << sum_shift;
+    int32_t half = ((int32_t)1 << sum_shift) >> 1;
 
     *own = *params;
     own->p_factor = factor_in_range(params->p_factor);
@@ -123,9 +123,10 @@ static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_sh
     own->output_max = (params->output_max < params->output_min) ? params->output_min : params->output_max;
     own->integral_min = clamp_int32(params->integral_min, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
     own->integral_max = clamp_int32(params->integral_max, own->integral_min, PID_INTEGRAL_LIMIT);
-    /* |limit|·2^sum_shift <= 2^15·2^13: int32 holds it; the half step rounds half up. */
-    state->total_below_min = own->output_min * unit - (unit >> 1);
-    state->total_above_max = own->output_max * unit + (unit >> 1);
+    /* |limit|·2^sum_shift <= 2^15·2^13: int32 holds it, shifted as unsigned (<< of a negative value would
+     * be undefined); the half step rounds half up. */
+    state->total_below_min = (int32_t)((uint32_t)(int32_t)own->output_min << sum_shift) - half;
+    state->total_above_max = (int32_t)((uint32_t)(int32_t)own->output_max << sum_shift) + half;
 #if PID_HAS_WIDE_INTEGRAL
     state->wide_integral_min = scale_up(own->integral_min, integral_shift_down);
     state->wide_integral_max = scale_up(own->integral_max, integral_shift_down);
@@ -185,7 +186,7 @@ typedef struct {
  * 2^30 in the sum's units. A 32-bit integral in int32: a shifted value of 2^30 or more outweighs any
  * integral (|limits| <= 2^29), so it goes to the limit by its sign. A 64-bit one in int64: below 2^63.
  */
-PID_NOINLINE static void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
+PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
 {
     const pid_params_t *params = &state->params;
     int32_t decisive;
@@ -216,11 +217,6 @@ PID_NOINLINE static int32_t proportional_of(int16_t p_factor, pid_difference_t e
                                (uint8_t)(options & PID_OPTION_REVERSE_ACTING));
 }
 
-PID_NOINLINE static int32_t limited_sum_of(int32_t a, int32_t b)
-{
-    return limited_sum(a, b);
-}
-
 /*
  * The mode-change step of every layout with the kernel's features, 32-bit integral or wide: pid_step()
  * hands over to it in manual mode and after pid_set_params(). P and D are formed as in the C step, and
@@ -233,41 +229,44 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
     const pid_params_t *params = &state->params;
     uint8_t options = layout->options;
     uint8_t reverse = (uint8_t)(options & PID_OPTION_REVERSE_ACTING);
+    uint8_t manual = (uint8_t)(state->flags & PID_FLAG_MANUAL);
     pid_difference_t error = directed_difference(setpoint, measurement, reverse);
+    int16_t output;
+    int32_t first;
+    int32_t second;
+    int32_t limited;
 
-    if (state->flags & PID_FLAG_MANUAL) {
-        int32_t derivative = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
-                                               (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
-        int32_t limited = limited_sum_of(proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options), derivative);
-        /* Tracking: the integral that makes the automatic output equal the manual one; |wanted| < 2^31
-         * (|manual_output|·2^sum_shift <= 2^28). It follows the parameters in force, so a pending change
-         * has nothing left to take over. */
-        int32_t wanted = (int32_t)((uint32_t)(int32_t)state->manual_output << layout->sum_shift) - limited;
-
+    if (manual) {
+        /* Tracking: the integral that makes the automatic output equal the manual one, from P + D. It
+         * follows the parameters in force, so a pending change has nothing left to take over. */
+        second = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
+                                   (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
+        first = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
         state->last_measurement = measurement;
-        add_to_any_integral(state, 0, clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE), layout->integral_shift_down,
-                            options);
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
-        return state->manual_output;
-    }
-    if (state->flags & PID_FLAG_RETUNE) {
-        int16_t output;
-        int32_t before;
-        int32_t after;
-
+        output = state->manual_output;
+    } else if (state->flags & PID_FLAG_RETUNE) {
         /* This step with the old gains and the new limits; the integral then takes over the P change. */
         state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
         swap_gains(state);
         output = layout->step(state, setpoint, measurement);
         swap_gains(state);
-        before = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
-        after = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
-        /* |after| < 2^31, so negating it is exact. */
-        add_to_any_integral(state, 1, limited_sum_of(before, -after), layout->integral_shift_down, options);
-        return output;
+        first = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
+        /* |P| < 2^31, so negating it is exact. */
+        second = -proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+    } else {
+        state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
+        return layout->step(state, setpoint, measurement);
     }
-    state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
-    return layout->step(state, setpoint, measurement);
+    limited = limited_sum(first, second);
+    if (manual) {
+        /* |manual_output|·2^sum_shift <= 2^28, so |wanted| < 2^31. */
+        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << layout->sum_shift) - limited;
+
+        limited = clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE);
+    }
+    add_to_any_integral(state, (uint8_t)!manual, limited, layout->integral_shift_down, options);
+    return output;
 }
 #endif
 

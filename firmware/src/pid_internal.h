@@ -231,15 +231,12 @@ PID_INLINE int32_t scale_by_fraction(int32_t value, uint16_t fraction)
 /* s·(minuend − subtrahend), with s = −1 for reverse action: the subtraction the other way round. */
 PID_INLINE pid_difference_t directed_difference(int16_t minuend, int16_t subtrahend, uint8_t reverse)
 {
+    int16_t from = reverse ? subtrahend : minuend;
+    int16_t to = reverse ? minuend : subtrahend;
     pid_difference_t difference;
 
-    if (reverse) {
-        difference.low = (uint16_t)((uint16_t)subtrahend - (uint16_t)minuend);
-        difference.negative = (uint8_t)(subtrahend < minuend);
-    } else {
-        difference.low = (uint16_t)((uint16_t)minuend - (uint16_t)subtrahend);
-        difference.negative = (uint8_t)(minuend < subtrahend);
-    }
+    difference.low = (uint16_t)((uint16_t)from - (uint16_t)to);
+    difference.negative = (uint8_t)(from < to);
     return difference;
 }
 
@@ -283,10 +280,9 @@ PID_INLINE int32_t limited_sum(int32_t a, int32_t b)
 PID_INLINE int32_t kernel_proportional(int16_t p_factor, pid_difference_t error, int16_t measurement,
                                        uint8_t shift_down, uint8_t on_measurement, uint8_t reverse)
 {
-    if (!on_measurement) {
-        return multiply_difference(p_factor, error) >> shift_down;
-    }
-    return multiply_difference(p_factor, directed_difference(0, measurement, reverse)) >> shift_down;
+    pid_difference_t input = on_measurement ? directed_difference(0, measurement, reverse) : error;
+
+    return multiply_difference(p_factor, input) >> shift_down;
 }
 
 /* The D term from the history (0 on the first step), exactly: below 2^31. */
