@@ -156,8 +156,7 @@ def test_report_page_renders_completely_in_headless_chromium(tmp_path: Path) -> 
     for name, anchors in reports.PEERS.items():
         title = name.replace("`", "")
         assert dom.count(f"{title} min–max") == 1 and dom.count(f"{title} (with helpers)") == 1
-        fastest = anchors["atmega328p -Os"]
-        assert f"{fastest.cycles_min}–{fastest.cycles_max}" in dom
+        assert all(f"{anchor.cycles_min}–{anchor.cycles_max}" in dom for anchor in anchors.values())
     screenshot = REPORTS / "index.png"
     subprocess.run([browser, *flags, "--hide-scrollbars", "--window-size=1200,2400",
                     f"--screenshot={screenshot}", page.as_uri()], capture_output=True, check=True, timeout=120)

@@ -17,10 +17,11 @@ from typing import Any
 
 import pytest
 
+from avrpid import model
 from avrpid.gen import config, factors, header
 from avrpid.model import SUM_SHIFT_MAX, WIDE_KERNEL_SHIFTS, Layout, PidParams
 from avrpid.sim import vectors
-from avrpid.targets import host, simavr
+from avrpid.targets import avrbuild, host, simavr
 from avrpid.targets.avrbuild import Target
 from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, INCLUDE
 from modes import run_script
@@ -52,6 +53,8 @@ GENERAL_SCALINGS = [
     Layout(sum_shift=2, p_shift_down=9, d_shift_down=4, integral_shift_down=32, wide_integral=True,
            setpoint_weight_p="fraction", setpoint_weight_d="fraction", derivative_filter=True, back_calculation=True),
     Layout(sum_shift=7, integral_shift_down=22, wide_integral=True),
+    Layout(sum_shift=0, p_shift_down=5, d_shift_down=2, integral_shift_down=12, reverse=True, derivative_filter=True,
+           back_calculation=True),
 ]
 #: The C on the host under UBSan; in simavr the kernel with and without MUL, and the 328P's portable C.
 BUILDS = ("host-ubsan", Target("atmega328p", "-Os"), Target("attiny85", "-Os"),
@@ -94,6 +97,21 @@ def test_the_scalings_cover_every_shape() -> None:
     assert not any(layout.runs_assembly_kernel for layout in GENERAL_SCALINGS)
 
 
+def _assembled(elf: Path) -> bool:
+    """Whether the ELF's pid_step_l0 is the assembly kernel: its products are inline MULs, where the C
+    calls libgcc's multiply helpers."""
+    code = [instruction.text for instruction in avrbuild.instructions(elf, "pid_step_l0")]
+    return (any(line.split()[0] == "mul" for line in code)
+            and not any(line.split()[0].endswith("call") for line in code))
+
+
+@pytest.mark.parametrize("layout", SCALINGS + WIDE_KERNEL_SCALINGS + GENERAL_SCALINGS, ids=_name)
+def test_the_firmware_assembles_the_kernel_exactly_where_the_model_says(layout: Layout) -> None:
+    """pid_internal.h decides which layouts the kernel runs, avrpid.model says the same for the tables."""
+    elf = avrbuild.vector_runner(Target("atmega328p", "-Os"), scaling_header(layout))
+    assert _assembled(elf) == layout.runs_assembly_kernel
+
+
 def _fresh_controllers(build: str | Target, config_header: Path) -> Callable[[PidParams], Any]:
     """A function giving a freshly initialised controller of ``build`` for a parameter set."""
     if isinstance(build, Target):
@@ -125,6 +143,36 @@ def test_every_scaling_equals_the_model(layout: Layout, build: str | Target) -> 
         failures.append(run_script(fresh(parameters), layout, parameters, samples, generator))
         random_steps[label] += len(samples)
     assert [failure for failure in failures if failure] == []
+
+
+#: At F = 0 a total equal to output_max is in range, not clamped, so the next step still integrates an
+#: error that pushes up. P 0, D at its maximum and full-scale limits, inputs (0, 1), (0, 0), (100, 1):
+#: the first step integrates −I into the clamp at 0; the second sums D = 32767·(1 − 0) = 32767, exactly
+#: output_max; the third integrates 99·I and sums D = −32767 with the integral's share: with I = 100,
+#: 9900 (−22867), or floor(9900 / 2^8) = 38 (−32729); with I = 32767 and a wide integral shifted by 16,
+#: floor(3243933 / 2^16) = 49 (−32718). Clamped, the third step would hold the integral: −32767.
+EXACTLY_AT_MAX = [
+    (Layout(sum_shift=0), 100, -22867),
+    (Layout(sum_shift=0, integral_shift_down=8), 100, -32729),
+    (Layout(sum_shift=0, integral_shift_down=16, wide_integral=True), 32767, -32718),
+]
+
+
+@pytest.mark.simavr
+@pytest.mark.parametrize("build", BUILDS, ids=lambda build: build if isinstance(build, str) else build.slug)
+@pytest.mark.parametrize(("layout", "i_factor", "third"), EXACTLY_AT_MAX, ids=lambda item: _name(item)
+                         if isinstance(item, Layout) else str(item))
+def test_a_total_exactly_at_output_max_is_not_clamped(layout: Layout, i_factor: int, third: int,
+                                                       build: str | Target) -> None:
+    parameters = PidParams(0, i_factor, 32767, -32767, 32767, 0, 1 << 20)
+    samples = [(0, 1), (0, 0), (100, 1)]
+    expected = [0, 32767, third]
+    assert model.run(layout, parameters, samples) == expected
+    controller = _fresh_controllers(build, scaling_header(layout))(parameters)
+    if isinstance(controller, simavr.VectorRunner):
+        assert controller.steps(samples) == expected
+    else:
+        assert [controller.step(setpoint, measurement) for setpoint, measurement in samples] == expected
 
 
 KERNEL_SOURCE = next(path for path in AVR_LIBRARY_SOURCES if path.suffix == ".S")

@@ -166,7 +166,8 @@ class Pid:
         self.params = params
         shift = self.layout.sum_shift
         half = (1 << shift) >> 1
-        self._thresholds = ((self.params.output_min << shift) - half, (self.params.output_max << shift) + half)
+        # Totals below the first round under output_min, totals from the second on over output_max.
+        self._thresholds = ((self.params.output_min << shift) - half, ((self.params.output_max + 1) << shift) - half)
 
     def _clamp_integral(self, value: int) -> int:
         low, high = self.params.integral_min, self.params.integral_max

@@ -4,10 +4,10 @@
  *        the directory of the generated pid_config.h on the include path. Specification: avrpid.model.
  *
  * The functions that do not depend on the layout are here, with pid_init(), pid_set_params() and
- * the mode-change step of the layouts with the kernel's features, which take the layout's facts as
- * arguments. The rest is in the .inc bodies, each one implementation under one whole-file condition,
- * compiled once per layout of pid_config.h:
- * - pid_layout.inc: the layout's pid_init() and pid_set_params(), which pass its facts to the shared ones;
+ * the mode-change step of the layouts with the kernel's features, which take the layout's shifts and
+ * options as arguments. The rest is in the .inc bodies, each one implementation under one whole-file
+ * condition, compiled once per layout of pid_config.h:
+ * - pid_layout.inc: the layout's pid_init() and pid_set_params(), which pass its shifts and options on;
  * - pid_special_kernel.inc: likewise its mode-change step, with the kernel's features;
  * - pid_step_int32.inc: the C pid_step() of those layouts with a 32-bit integral, where the assembly
  *   kernel does not run (the int32 terms it uses are in pid_internal.h);
@@ -15,30 +15,7 @@
  *   the filter, back-calculation and a 64-bit integral, the mode-change step without the kernel's
  *   features, and the C pid_step() (on AVR the kernel's, with its features and a 48-bit integral).
  */
-#include <stddef.h>
-
 #include "pid_internal.h"
-
-#if PID_ASSEMBLY_CORE
-/* pid_step_avr.S addresses the state by the offsets in pid_internal.h. */
-#define PID_REQUIRE_OFFSET(type, field, offset) \
-    typedef char pid_requires_##type##_##field[offsetof(type, field) == (offset) ? 1 : -1]
-PID_REQUIRE_OFFSET(pid_params_t, p_factor, PID_OFFSET_P_FACTOR);
-PID_REQUIRE_OFFSET(pid_params_t, i_factor, PID_OFFSET_I_FACTOR);
-PID_REQUIRE_OFFSET(pid_params_t, d_factor, PID_OFFSET_D_FACTOR);
-PID_REQUIRE_OFFSET(pid_params_t, output_min, PID_OFFSET_OUTPUT_MIN);
-PID_REQUIRE_OFFSET(pid_params_t, output_max, PID_OFFSET_OUTPUT_MAX);
-PID_REQUIRE_OFFSET(pid_params_t, integral_min, PID_OFFSET_INTEGRAL_MIN);
-PID_REQUIRE_OFFSET(pid_params_t, integral_max, PID_OFFSET_INTEGRAL_MAX);
-PID_REQUIRE_OFFSET(pid_state_t, integral, PID_OFFSET_INTEGRAL);
-PID_REQUIRE_OFFSET(pid_state_t, last_measurement, PID_OFFSET_LAST_MEASUREMENT);
-PID_REQUIRE_OFFSET(pid_state_t, manual_output, PID_OFFSET_MANUAL_OUTPUT);
-PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, PID_OFFSET_RETUNE_P_FACTOR);
-PID_REQUIRE_OFFSET(pid_state_t, flags, PID_OFFSET_FLAGS);
-#if PID_HAS_WIDE_INTEGRAL
-PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
-#endif
-#endif
 
 void pid_set_manual(pid_state_t *state, int16_t output)
 {
@@ -58,50 +35,33 @@ void pid_set_automatic(pid_state_t *state)
 void pid_reset_integrator(pid_state_t *state)
 {
     state->integral = clamp_integral(state, 0);
-#if PID_HAS_WIDE_INTEGRAL
-    state->wide_integral = clamp_int64(0, state->wide_integral_min, state->wide_integral_max);
-#endif
+    settle_wide_integral(state, 0);
 }
 
 /*
  * pid_init() and pid_set_params() once for every layout: each layout's entry points pass what they need
- * of it, the sum's shift, the integral's and which of these options it has.
+ * of it, the sum's shift, the integral's and which of the PID_OPTION_* it has.
  */
-/* With several layouts, one copy: gcc would otherwise inline them into each layout's entry points. */
-#if defined(__GNUC__) && PID_LAYOUT_COUNT > 1
-#define PID_SHARED __attribute__((noinline)) static
-#else
-#define PID_SHARED static
-#endif
 
-#define PID_OPTION_INTEGRAL_ACTION 0x01u
-#define PID_OPTION_DERIVATIVE_ACTION 0x02u
-#define PID_OPTION_WIDE_INTEGRAL 0x04u
-#define PID_OPTION_REVERSE_ACTING 0x08u
-#define PID_OPTION_P_ON_MEASUREMENT 0x10u
+/* With a wide integral (PID_OPTION_WIDE_INTEGRAL), a firmware that has one knows (PID_HAS_WIDE_INTEGRAL). */
+PID_INLINE uint8_t is_wide(uint8_t options)
+{
+    return (uint8_t)(PID_HAS_WIDE_INTEGRAL && (options & PID_OPTION_WIDE_INTEGRAL));
+}
 
 /* clamp(value, the integral's limits), stored as the integral: the 64-bit one with a wide integral. */
-static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
+PID_NOINLINE static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
 {
-#if PID_HAS_WIDE_INTEGRAL
-    if (options & PID_OPTION_WIDE_INTEGRAL) {
-        state->wide_integral = clamp_int64(value, state->wide_integral_min, state->wide_integral_max);
-        return;
+    if (is_wide(options)) {
+        settle_wide_integral(state, value);
+    } else {
+        state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
     }
-#endif
-    (void)options;
-    state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
 }
 
 static int64_t any_integral_of(const pid_state_t *state, uint8_t options)
 {
-#if PID_HAS_WIDE_INTEGRAL
-    if (options & PID_OPTION_WIDE_INTEGRAL) {
-        return state->wide_integral;
-    }
-#endif
-    (void)options;
-    return state->integral;
+    return is_wide(options) ? wide_integral_of(state) : state->integral;
 }
 
 static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift, uint8_t integral_shift_down,
@@ -114,46 +74,28 @@ static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_sh
     own->p_factor = factor_in_range(params->p_factor);
     own->i_factor = (options & PID_OPTION_INTEGRAL_ACTION) ? factor_in_range(params->i_factor) : (int16_t)0;
     own->d_factor = (options & PID_OPTION_DERIVATIVE_ACTION) ? factor_in_range(params->d_factor) : (int16_t)0;
-#if PID_HAS_P_SETPOINT_FACTOR
-    own->p_setpoint_factor = factor_in_range(params->p_setpoint_factor);
-#endif
-#if PID_HAS_D_SETPOINT_FACTOR
-    own->d_setpoint_factor = factor_in_range(params->d_setpoint_factor);
-#endif
+    normalise_setpoint_factors(own);
     own->output_max = (params->output_max < params->output_min) ? params->output_min : params->output_max;
     own->integral_min = clamp_int32(params->integral_min, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
     own->integral_max = clamp_int32(params->integral_max, own->integral_min, PID_INTEGRAL_LIMIT);
-    /* |limit|·2^sum_shift <= 2^15·2^13: int32 holds it, shifted as unsigned (<< of a negative value would
-     * be undefined); the half step rounds half up. */
+    /* Round half up: (total + half) / 2^sum_shift is below output_min for totals below min·2^sum_shift −
+     * half, and above output_max from (max + 1)·2^sum_shift − half. Both are within 2^15·2^13, so int32
+     * holds them, shifted as unsigned (<< of a negative value would be undefined). */
     state->total_below_min = (int32_t)((uint32_t)(int32_t)own->output_min << sum_shift) - half;
-    state->total_above_max = (int32_t)((uint32_t)(int32_t)own->output_max << sum_shift) + half;
-#if PID_HAS_WIDE_INTEGRAL
-    state->wide_integral_min = scale_up(own->integral_min, integral_shift_down);
-    state->wide_integral_max = scale_up(own->integral_max, integral_shift_down);
-#endif
-    (void)integral_shift_down;
+    state->total_above_max = (int32_t)((uint32_t)((int32_t)own->output_max + 1) << sum_shift) - half;
+    scale_wide_limits(state, integral_shift_down);
 }
 
 PID_SHARED void init_any_layout(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift,
                             uint8_t integral_shift_down, uint8_t options)
 {
     adopt(state, params, sum_shift, integral_shift_down, options);
-    state->integral = 0;
-#if PID_HAS_WIDE_INTEGRAL
-    state->wide_integral = 0;
-#endif
-    settle_any_integral(state, 0, options);
+    pid_reset_integrator(state);
     state->last_measurement = 0;
     state->manual_output = state->params.output_min;
     save_gains(state);
     state->flags = 0;
-#if PID_HAS_LAST_SETPOINT
-    state->last_setpoint = 0;
-#endif
-#if PID_HAS_FILTER
-    state->derivative = 0;
-    state->derivative_fraction = 0;
-#endif
+    clear_optional_history(state);
 }
 
 PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift,
@@ -171,7 +113,8 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
 }
 
 #if PID_ANY_LAYOUT(PID_KERNEL_FEATURES_OF)
-/* What the mode-change step shared by the layouts with the kernel's features needs of one of them. */
+/* What the mode-change step shared by the layouts with the kernel's features needs of one of them: its
+ * shifts, its options (PID_OPTION_*) and its pid_step(). */
 typedef struct {
     int16_t (*step)(pid_state_t *state, int16_t setpoint, int16_t measurement);
     uint8_t sum_shift;
@@ -184,20 +127,19 @@ typedef struct {
 /*
  * The integral = clamp(base + value·2^shift, its limits), base 0 or (keep) the integral, for |value| <=
  * 2^30 in the sum's units. A 32-bit integral in int32: a shifted value of 2^30 or more outweighs any
- * integral (|limits| <= 2^29), so it goes to the limit by its sign. A 64-bit one in int64: below 2^63.
+ * integral (|limits| <= 2^29), so it goes to the limit by its sign; its shift is at most 29 (the sum's
+ * and the integral's together, which pid_config_check.h enforces), so 1 << (30 − shift) is defined. A
+ * 64-bit one in int64: |integral| <= 2^61 and the shifted value <= 2^62, below 2^63.
  */
 PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
 {
     const pid_params_t *params = &state->params;
     int32_t decisive;
 
-#if PID_HAS_WIDE_INTEGRAL
-    if (options & PID_OPTION_WIDE_INTEGRAL) {
-        settle_any_integral(state, (keep ? state->wide_integral : 0) + scale_up(value, shift), options);
+    if (is_wide(options)) {
+        settle_wide_integral(state, (keep ? wide_integral_of(state) : 0) + scale_up(value, shift));
         return;
     }
-#endif
-    (void)options;
     decisive = (int32_t)1 << (30 - shift);
     if (value >= decisive) {
         state->integral = params->integral_max;
@@ -208,7 +150,7 @@ PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t va
     }
 }
 
-/* The int32 terms of pid_internal.h with a layout's facts at run time; one copy each, for the step below. */
+/* The P term of pid_internal.h with a layout's shift and options at run time: one copy, for the step below. */
 PID_NOINLINE static int32_t proportional_of(int16_t p_factor, pid_difference_t error, int16_t measurement,
                                             uint8_t shift_down, uint8_t options)
 {
@@ -232,16 +174,16 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
     uint8_t manual = (uint8_t)(state->flags & PID_FLAG_MANUAL);
     pid_difference_t error = directed_difference(setpoint, measurement, reverse);
     int16_t output;
-    int32_t first;
-    int32_t second;
-    int32_t limited;
+    int32_t proportional; /* P at the gains in force (manual), or at the old ones (a change) */
+    int32_t other;        /* D (manual), or −P at the new gains (a change) */
+    int32_t addition;
 
     if (manual) {
         /* Tracking: the integral that makes the automatic output equal the manual one, from P + D. It
          * follows the parameters in force, so a pending change has nothing left to take over. */
-        second = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
-                                   (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
-        first = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+        other = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
+                                  (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
+        proportional = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
         state->last_measurement = measurement;
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
         output = state->manual_output;
@@ -251,21 +193,22 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
         swap_gains(state);
         output = layout->step(state, setpoint, measurement);
         swap_gains(state);
-        first = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
+        proportional = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
         /* |P| < 2^31, so negating it is exact. */
-        second = -proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+        other = -proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
     } else {
         state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
         return layout->step(state, setpoint, measurement);
     }
-    limited = limited_sum(first, second);
+    addition = limited_sum(proportional, other);
     if (manual) {
-        /* |manual_output|·2^sum_shift <= 2^28, so |wanted| < 2^31. */
-        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << layout->sum_shift) - limited;
+        /* The integral to track it is manual_output·2^sum_shift − (P + D): |manual_output|·2^sum_shift <=
+         * 2^28, so the difference is below 2^31. */
+        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << layout->sum_shift) - addition;
 
-        limited = clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE);
+        addition = clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE);
     }
-    add_to_any_integral(state, (uint8_t)!manual, limited, layout->integral_shift_down, options);
+    add_to_any_integral(state, (uint8_t)!manual, addition, layout->integral_shift_down, options);
     return output;
 }
 #endif

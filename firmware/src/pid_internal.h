@@ -53,7 +53,7 @@
  * bits hold it, and its share of the sum is four whole bytes of it.
  */
 #define PID_WIDE_KERNEL_SHIFT(bits) ((bits) == 8 || (bits) == 16)
-#define PID_KERNEL_INTEGRAL_SHIFT                                                                    \
+#define PID_KERNEL_HANDLES_INTEGRAL                                                                 \
     (PID_WIDE_INTEGRAL ? (PID_INTEGRAL_ACTION && PID_WIDE_KERNEL_SHIFT(PID_INTEGRAL_SHIFT_DOWN)) \
                        : PID_BYTE_SHIFT(PID_INTEGRAL_SHIFT_DOWN))
 /*
@@ -71,7 +71,7 @@
 #endif
 #define PID_ASSEMBLY_STEP                                                                \
     (PID_ASSEMBLY_CORE && PID_KERNEL_FEATURES && PID_BYTE_SHIFT(PID_P_SHIFT_DOWN) &&    \
-     PID_BYTE_SHIFT(PID_D_SHIFT_DOWN) && PID_KERNEL_INTEGRAL_SHIFT)
+     PID_BYTE_SHIFT(PID_D_SHIFT_DOWN) && PID_KERNEL_HANDLES_INTEGRAL)
 
 /* The functions of the layout being compiled (pid_config.h may name the one layout's plainly). */
 #undef pid_init
@@ -99,6 +99,36 @@
 
 #ifndef __ASSEMBLER__
 
+#include <stddef.h>
+
+#if PID_ASSEMBLY_CORE
+/* pid_step_avr.S addresses the state by the offsets above. */
+#define PID_REQUIRE_OFFSET(type, field, offset) \
+    typedef char pid_requires_##type##_##field[offsetof(type, field) == (offset) ? 1 : -1]
+PID_REQUIRE_OFFSET(pid_params_t, p_factor, PID_OFFSET_P_FACTOR);
+PID_REQUIRE_OFFSET(pid_params_t, i_factor, PID_OFFSET_I_FACTOR);
+PID_REQUIRE_OFFSET(pid_params_t, d_factor, PID_OFFSET_D_FACTOR);
+PID_REQUIRE_OFFSET(pid_params_t, output_min, PID_OFFSET_OUTPUT_MIN);
+PID_REQUIRE_OFFSET(pid_params_t, output_max, PID_OFFSET_OUTPUT_MAX);
+PID_REQUIRE_OFFSET(pid_params_t, integral_min, PID_OFFSET_INTEGRAL_MIN);
+PID_REQUIRE_OFFSET(pid_params_t, integral_max, PID_OFFSET_INTEGRAL_MAX);
+PID_REQUIRE_OFFSET(pid_state_t, integral, PID_OFFSET_INTEGRAL);
+PID_REQUIRE_OFFSET(pid_state_t, last_measurement, PID_OFFSET_LAST_MEASUREMENT);
+PID_REQUIRE_OFFSET(pid_state_t, manual_output, PID_OFFSET_MANUAL_OUTPUT);
+PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, PID_OFFSET_RETUNE_P_FACTOR);
+PID_REQUIRE_OFFSET(pid_state_t, flags, PID_OFFSET_FLAGS);
+#if PID_HAS_WIDE_INTEGRAL
+PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
+#endif
+#endif
+
+/* What a layout tells the code that every layout shares: pid_layout.inc's PID_LAYOUT_OPTIONS. */
+#define PID_OPTION_INTEGRAL_ACTION 0x01u
+#define PID_OPTION_DERIVATIVE_ACTION 0x02u
+#define PID_OPTION_WIDE_INTEGRAL 0x04u
+#define PID_OPTION_REVERSE_ACTING 0x08u
+#define PID_OPTION_P_ON_MEASUREMENT 0x10u
+
 /* Per layout: s·value, with s = −1 for reverse action. */
 #define PID_DIRECTION(value) (PID_REVERSE_ACTING ? -(value) : (value))
 #define PID_HALF_STEP (((int32_t)1 << PID_SUM_SHIFT) >> 1)
@@ -125,6 +155,13 @@ typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64
 #else
 #define PID_INLINE static inline
 #define PID_NOINLINE
+#endif
+/* What every layout shares: with several, one copy, where gcc would inline it into each layout's entry
+ * points; with one, gcc may inline it there and fold the layout's constants. */
+#if defined(__GNUC__) && PID_LAYOUT_COUNT > 1
+#define PID_SHARED __attribute__((noinline)) static
+#else
+#define PID_SHARED static
 #endif
 
 /*
@@ -224,8 +261,8 @@ PID_INLINE int32_t scale_by_fraction(int32_t value, uint16_t fraction)
 
 /*
  * The int32 terms of the layouts with the kernel's features, for their C step and their mode-change
- * step. Each takes the layout's facts as arguments: the C step passes its constants, which fold away;
- * the mode-change step, shared by those layouts, passes them at run time.
+ * step. Each takes the layout's shifts and options as arguments: the C step passes its constants, which
+ * fold away; the mode-change step, shared by those layouts, passes them at run time.
  */
 
 /* s·(minuend − subtrahend), with s = −1 for reverse action: the subtraction the other way round. */
@@ -303,6 +340,76 @@ PID_INLINE int32_t kernel_derivative(const pid_state_t *state, int16_t measureme
 PID_INLINE uint8_t pushes_further(uint8_t flags, uint8_t error_negative)
 {
     return (uint8_t)(flags & (error_negative ? PID_FLAG_BELOW_MIN : PID_FLAG_ABOVE_MAX));
+}
+
+/*
+ * The optional fields of pid_params_t and pid_state_t, which exist where a layout of the firmware uses
+ * them, are read and written here, under their conditions, so that the code every layout shares reads
+ * plainly.
+ */
+
+#if PID_HAS_WIDE_INTEGRAL
+PID_INLINE int64_t wide_integral_of(const pid_state_t *state)
+{
+    return state->wide_integral;
+}
+
+/* clamp(value, the wide integral's limits), stored as the wide integral; one copy, as its 64-bit
+ * compares are long. */
+PID_NOINLINE static void settle_wide_integral(pid_state_t *state, int64_t value)
+{
+    state->wide_integral = clamp_int64(value, state->wide_integral_min, state->wide_integral_max);
+}
+
+/* The wide integral's limits: integral_min and integral_max (in the sum's units) shifted into its own. */
+PID_INLINE void scale_wide_limits(pid_state_t *state, uint8_t integral_shift_down)
+{
+    state->wide_integral_min = scale_up(state->params.integral_min, integral_shift_down);
+    state->wide_integral_max = scale_up(state->params.integral_max, integral_shift_down);
+}
+#else
+PID_INLINE int64_t wide_integral_of(const pid_state_t *state)
+{
+    (void)state;
+    return 0;
+}
+
+PID_INLINE void settle_wide_integral(pid_state_t *state, int64_t value)
+{
+    (void)state;
+    (void)value;
+}
+
+PID_INLINE void scale_wide_limits(pid_state_t *state, uint8_t integral_shift_down)
+{
+    (void)state;
+    (void)integral_shift_down;
+}
+#endif
+
+/* The setpoint weights' factors in 0..32767, as pid_init() keeps the gains'. */
+PID_INLINE void normalise_setpoint_factors(pid_params_t *params)
+{
+#if PID_HAS_P_SETPOINT_FACTOR
+    params->p_setpoint_factor = factor_in_range(params->p_setpoint_factor);
+#endif
+#if PID_HAS_D_SETPOINT_FACTOR
+    params->d_setpoint_factor = factor_in_range(params->d_setpoint_factor);
+#endif
+    (void)params;
+}
+
+/* The optional features' history forgotten: r(n−1) and the filter's state. */
+PID_INLINE void clear_optional_history(pid_state_t *state)
+{
+#if PID_HAS_LAST_SETPOINT
+    state->last_setpoint = 0;
+#endif
+#if PID_HAS_FILTER
+    state->derivative = 0;
+    state->derivative_fraction = 0;
+#endif
+    (void)state;
 }
 
 /* The gains of the parameters into the state's retune_* fields, as pid_set_params() keeps them. */

@@ -1,7 +1,7 @@
 /*
  * pid_layout.inc: a layout's integral access, and its pid_init() and pid_set_params(), which pass the
- * layout's facts to the one shared implementation in pid.c. Compiled by pid.c once per layout (see
- * pid_internal.h); the names below are that layout's.
+ * layout's shifts and options to the one shared implementation in pid.c. Compiled by pid.c once per
+ * layout (see pid_internal.h); the names below are that layout's.
  */
 #define integral_of PID_LAYOUT_NAME(integral_of)
 #define settle_integral PID_LAYOUT_NAME(settle_integral)
@@ -9,11 +9,7 @@
 /* The integral, in its units: the 64-bit one with PID_WIDE_INTEGRAL. */
 PID_INLINE int64_t integral_of(const pid_state_t *state)
 {
-#if PID_WIDE_INTEGRAL
-    return state->wide_integral;
-#else
-    return state->integral;
-#endif
+    return PID_WIDE_INTEGRAL ? wide_integral_of(state) : state->integral;
 }
 
 /*
@@ -22,11 +18,11 @@ PID_INLINE int64_t integral_of(const pid_state_t *state)
  */
 PID_INLINE void settle_integral(pid_state_t *state, int64_t value)
 {
-#if PID_WIDE_INTEGRAL
-    state->wide_integral = clamp_int64(value, state->wide_integral_min, state->wide_integral_max);
-#else
-    state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
-#endif
+    if (PID_WIDE_INTEGRAL) {
+        settle_wide_integral(state, value);
+    } else {
+        state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
+    }
 }
 
 /* What the code every layout shares needs to know of this one. */

@@ -11,7 +11,8 @@
 /*
  * The integral plus value·2^PID_INTEGRAL_SHIFT_DOWN for |value| <= 2^30, value in the sum's units: a
  * 32-bit integral in int32 (a shifted value of 2^30 or more outweighs any integral, |limits| <= 2^29
- * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (below 2^62).
+ * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (|integral| <= 2^61 and
+ * the shifted value <= 2^62: below 2^63).
  */
 static void add_scaled(pid_state_t *state, int32_t value)
 {

@@ -1,7 +1,7 @@
 /*
  * pid_special_kernel.inc: the mode-change step of a layout with the kernel's features (b of 0 or 1,
- * c = 0, no filter, clamping), whichever step runs: its facts, for the one implementation in pid.c
- * that every such layout of the firmware shares. Compiled by pid.c once per layout; the names below
+ * c = 0, no filter, clamping), whichever step runs: its shifts, options and pid_step() for the one
+ * implementation in pid.c that every such layout of the firmware shares. Compiled by pid.c once per layout; the names below
  * are that layout's.
  */
 #if PID_KERNEL_FEATURES

@@ -25,9 +25,10 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     total = limited + integral_in_sum(state);
 #if PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION
     {
-        /* The output limits in the sum's units are below 2^28, so |excess| < 2^31. */
+        /* The output limits in the sum's units, min·2^F and max·2^F (the thresholds without their
+         * rounding), are below 2^28, so |excess| < 2^31. */
         int32_t excess = clamp_int32(total, state->total_below_min + PID_HALF_STEP,
-                                     state->total_above_max - PID_HALF_STEP) - total;
+                                     state->total_above_max + PID_HALF_STEP - ((int32_t)1 << PID_SUM_SHIFT)) - total;
         int32_t correction = scale_by_fraction(clamp_int32(excess, -PID_DECISIVE, PID_DECISIVE),
                                                params->tracking_factor);
 

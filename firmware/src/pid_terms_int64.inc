@@ -86,11 +86,11 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
 /* clamp(integral + increment, limits) for |increment| < 2^31; int32 for a 32-bit integral. */
 PID_INLINE void integrate_increment(pid_state_t *state, int32_t increment)
 {
-#if PID_WIDE_INTEGRAL
-    settle_integral(state, state->wide_integral + increment);
-#else
-    state->integral = integrate(&state->params, state->integral, increment);
-#endif
+    if (PID_WIDE_INTEGRAL) {
+        settle_integral(state, wide_integral_of(state) + increment);
+    } else {
+        state->integral = integrate(&state->params, state->integral, increment);
+    }
 }
 
 /* floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN): within ±2^29, the limits in the sum's units. */

@@ -9,6 +9,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 from avrpid.gen.config import INT16_MAX, INT16_MIN, Config, ConfigError
 from avrpid.model import (
@@ -127,8 +128,9 @@ class _Candidate:
 
     @property
     def speed(self) -> int:
-        """Lower is faster: the assembly kernel with a 32-bit integral, then with a 48-bit one (where
-        the kernel covers the features), then the C with a 32-bit integral, then with a 64-bit one."""
+        """Lower is faster: byte shifts with a 32-bit integral (the assembly kernel's where the features
+        are, byte moves in C), then the kernel's 48-bit integral (where the features are the kernel's),
+        then other shifts with a 32-bit integral, then a 64-bit one."""
         layout = self.layout
         if not layout.wide_integral:
             return 0 if layout.kernel_shifts else 2
@@ -164,11 +166,19 @@ def _candidate(gains: tuple[float, float, float], sum_shift: int, shifts: tuple[
     ), kernel_features)
 
 
-def _kernel_features(config: Config) -> bool:
-    """b of 0 or 1, c = 0, no filter, clamping: the features the assembly kernel implements."""
+def _structure(config: Config) -> dict[str, Any]:
+    """The Layout fields that the configuration's structure and gains decide, beside the scaling."""
     structure = config.structure
-    return (structure.setpoint_weight_p in (0.0, 1.0) and structure.setpoint_weight_d == 0.0
-            and structure.filter_ratio is None and structure.anti_windup == "clamp")
+    weights = {0.0: "zero", 1.0: "one"}
+    return {
+        "reverse": structure.reverse,
+        "setpoint_weight_p": weights.get(structure.setpoint_weight_p, "fraction"),
+        "setpoint_weight_d": weights.get(structure.setpoint_weight_d, "fraction"),
+        "derivative_filter": structure.filter_ratio is not None,
+        "back_calculation": structure.anti_windup == "back-calculation",
+        "integral_action": config.gains.ki > 0,
+        "derivative_action": config.gains.kd > 0,
+    }
 
 
 def _scalings(config: Config, integral_limits: tuple[int, int], kernel_only: bool = False) -> list[_Candidate]:
@@ -178,12 +188,12 @@ def _scalings(config: Config, integral_limits: tuple[int, int], kernel_only: boo
     integral where a 32-bit one cannot hold it, and without."""
     gains = config.gains.per_sample
     span = max(abs(limit) for limit in integral_limits)
-    kernel = _kernel_features(config)
+    kernel = Layout(**_structure(config)).kernel_features
     candidates = []
     for sum_shift, p_down, d_down, i_down in itertools.product(range(SUM_SHIFT_MAX + 1), *[BYTE_SHIFTS] * 3):
         if span << (sum_shift + i_down) <= INTEGRAL_LIMIT:
             candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), False, kernel))
-        elif i_down in WIDE_KERNEL_SHIFTS and span << sum_shift <= INTEGRAL_LIMIT and not kernel_only:
+        elif kernel and i_down in WIDE_KERNEL_SHIFTS and span << sum_shift <= INTEGRAL_LIMIT and not kernel_only:
             candidates.append(_candidate(gains, sum_shift, (p_down, i_down, d_down), True, kernel))
     for sum_shift in range(0 if kernel_only else SUM_SHIFT_MAX + 1):
         if span << sum_shift > INTEGRAL_LIMIT:
@@ -308,17 +318,7 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     """
     integral_limits = _integral_limits(config)
     scaling = choose_scaling(config, integral_limits, kernel_only, min_bits, shared)
-    structure = config.structure
-    weights = {0.0: "zero", 1.0: "one"}
-    layout = replace(
-        scaling.layout, reverse=structure.reverse,
-        setpoint_weight_p=weights.get(structure.setpoint_weight_p, "fraction"),
-        setpoint_weight_d=weights.get(structure.setpoint_weight_d, "fraction"),
-        derivative_filter=structure.filter_ratio is not None,
-        back_calculation=structure.anti_windup == "back-calculation",
-        integral_action=config.gains.ki > 0,
-        derivative_action=config.gains.kd > 0,
-    )
+    layout = replace(scaling.layout, **_structure(config))
     p, i, d = scaling.factors
     extra, warnings = _structure_factors(config, p, d)
     coarse = [

@@ -21,6 +21,8 @@ SLOW_INTEGRAL = FIRMWARE / "config" / "slow_integral.toml"
 TARGET = Target("atmega328p", "-Os")
 #: The program's own objects, which are not avrpid's.
 _PROGRAM_PREFIX = "program_"
+#: avr-libc's start-up, which links in with the first initialised static of either program.
+_STARTUP_PREFIX = "__do_"
 
 
 @dataclass(frozen=True)
@@ -108,7 +110,7 @@ def _symbols_added(name: str, configs: list[config_module.Config], target: Targe
         tables.append(avrbuild.symbols(elf))
     used, bare = tables
     added = {symbol: entry for symbol, entry in used.items() if symbol not in bare}
-    ours = [entry for symbol, entry in added.items() if not symbol.startswith(_PROGRAM_PREFIX)]
+    ours = [entry for symbol, entry in added.items() if not symbol.startswith((_PROGRAM_PREFIX, _STARTUP_PREFIX))]
     return (len(layouts), sum(entry.size for entry in ours if entry.code),
             sum(entry.size for entry in ours if not entry.code),
             sum(entry.size for symbol, entry in added.items() if symbol.startswith(f"{_PROGRAM_PREFIX}state_")))

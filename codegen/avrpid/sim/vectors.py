@@ -21,9 +21,9 @@ class GainSet:
 
 #: Three AVR221-style gain sets (moderate, aggressive, P-only) with AVR221-like full-range limits,
 #: plus the largest factors and integral limits the controller accepts, a 10-bit PWM output, and
-#: integral limits a few counts wide in any scaling, which the integral crosses both ways while the
-#: output is within its limits. The optional factors (weights, filter, tracking) only matter in
-#: layouts that have them.
+#: integral limits of ±2^12 (in their units: the integral's, or the sum's with a wide integral), well
+#: inside the output range, which the integral crosses both ways while the output is within its
+#: limits. The optional factors (weights, filter, tracking) only matter in layouts that have them.
 GAIN_SETS = (
     GainSet("moderate", PidParams(128, 16, 64, -INT16_MAX, INT16_MAX, -INTEGRAL_LIMIT, INTEGRAL_LIMIT,
                                   64, 32, 40000, 20000)),
