@@ -43,14 +43,15 @@ void pid_reset_integrator(pid_state_t *state)
  * of it, the sum's shift, the integral's and which of the PID_OPTION_* it has.
  */
 
-/* With a wide integral (PID_OPTION_WIDE_INTEGRAL), a firmware that has one knows (PID_HAS_WIDE_INTEGRAL). */
+/* Whether the layout keeps the wide integral: 0 at compile time in a firmware without one, so its code
+ * folds away. */
 PID_INLINE uint8_t is_wide(uint8_t options)
 {
     return (uint8_t)(PID_HAS_WIDE_INTEGRAL && (options & PID_OPTION_WIDE_INTEGRAL));
 }
 
 /* clamp(value, the integral's limits), stored as the integral: the 64-bit one with a wide integral. */
-PID_NOINLINE static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
+static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
 {
     if (is_wide(options)) {
         settle_wide_integral(state, value);

@@ -335,8 +335,9 @@ libgcc helpers they call, against the same controllers built one per firmware. C
 layout share all its code. Layouts share `pid_init`, `pid_set_params`, manual mode and gain changes
 (for the kernel's features), so a second layout adds its own `pid_step`, three entry points of a few
 bytes, and its shifts and options as data; the shared code is larger than one layout's alone by what
-taking those at run time costs, and by an integral width that only one of the layouts has. Every `pid_state_t` of a firmware holds the fields of every layout's
-features, so beside the 48-bit integral's layout the inner loop's state is as large as that one's.
+taking those at run time costs, and by an integral width that only one of the layouts has. Every
+`pid_state_t` of a firmware holds the fields of every layout's features, so beside the 48-bit
+integral's layout the inner loop's state is as large as that one's.
 
 {footprint_table}
 
