@@ -43,17 +43,10 @@ void pid_reset_integrator(pid_state_t *state)
  * of it, the sum's shift, the integral's and which of the PID_OPTION_* it has.
  */
 
-/* Whether the layout keeps the wide integral: 0 at compile time in a firmware without one, so its code
- * folds away. */
-PID_INLINE uint8_t is_wide(uint8_t options)
-{
-    return (uint8_t)(PID_HAS_WIDE_INTEGRAL && (options & PID_OPTION_WIDE_INTEGRAL));
-}
-
 /* clamp(value, the integral's limits), stored as the integral: the 64-bit one with a wide integral. */
 static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
 {
-    if (is_wide(options)) {
+    if (has_option(options, PID_OPTION_WIDE_INTEGRAL)) {
         settle_wide_integral(state, value);
     } else {
         state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
@@ -62,7 +55,7 @@ static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t optio
 
 static int64_t any_integral_of(const pid_state_t *state, uint8_t options)
 {
-    return is_wide(options) ? wide_integral_of(state) : state->integral;
+    return has_option(options, PID_OPTION_WIDE_INTEGRAL) ? wide_integral_of(state) : state->integral;
 }
 
 static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift, uint8_t integral_shift_down,
@@ -73,8 +66,8 @@ static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_sh
 
     *own = *params;
     own->p_factor = factor_in_range(params->p_factor);
-    own->i_factor = (options & PID_OPTION_INTEGRAL_ACTION) ? factor_in_range(params->i_factor) : (int16_t)0;
-    own->d_factor = (options & PID_OPTION_DERIVATIVE_ACTION) ? factor_in_range(params->d_factor) : (int16_t)0;
+    own->i_factor = has_option(options, PID_OPTION_INTEGRAL_ACTION) ? factor_in_range(params->i_factor) : (int16_t)0;
+    own->d_factor = has_option(options, PID_OPTION_DERIVATIVE_ACTION) ? factor_in_range(params->d_factor) : (int16_t)0;
     normalise_setpoint_factors(own);
     own->output_max = (params->output_max < params->output_min) ? params->output_min : params->output_max;
     own->integral_min = clamp_int32(params->integral_min, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
@@ -137,7 +130,7 @@ PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t va
     const pid_params_t *params = &state->params;
     int32_t decisive;
 
-    if (is_wide(options)) {
+    if (has_option(options, PID_OPTION_WIDE_INTEGRAL)) {
         settle_wide_integral(state, (keep ? wide_integral_of(state) : 0) + scale_up(value, shift));
         return;
     }
@@ -156,8 +149,8 @@ PID_NOINLINE static int32_t proportional_of(int16_t p_factor, pid_difference_t e
                                             uint8_t shift_down, uint8_t options)
 {
     return kernel_proportional(p_factor, error, measurement, shift_down,
-                               (uint8_t)(options & PID_OPTION_P_ON_MEASUREMENT),
-                               (uint8_t)(options & PID_OPTION_REVERSE_ACTING));
+                               has_option(options, PID_OPTION_P_ON_MEASUREMENT),
+                               has_option(options, PID_OPTION_REVERSE_ACTING));
 }
 
 /*
@@ -171,7 +164,7 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 {
     const pid_params_t *params = &state->params;
     uint8_t options = layout->options;
-    uint8_t reverse = (uint8_t)(options & PID_OPTION_REVERSE_ACTING);
+    uint8_t reverse = has_option(options, PID_OPTION_REVERSE_ACTING);
     uint8_t manual = (uint8_t)(state->flags & PID_FLAG_MANUAL);
     pid_difference_t error = directed_difference(setpoint, measurement, reverse);
     int16_t output;
@@ -183,7 +176,7 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
         /* Tracking: the integral that makes the automatic output equal the manual one, from P + D. It
          * follows the parameters in force, so a pending change has nothing left to take over. */
         other = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
-                                  (uint8_t)(options & PID_OPTION_DERIVATIVE_ACTION));
+                                  has_option(options, PID_OPTION_DERIVATIVE_ACTION));
         proportional = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
         state->last_measurement = measurement;
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
@@ -222,7 +215,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -235,7 +227,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -249,7 +240,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
@@ -263,7 +253,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef PID_LAYOUT_OPTIONS
 #undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX

@@ -122,12 +122,35 @@ PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
 #endif
 #endif
 
-/* What a layout tells the code that every layout shares: pid_layout.inc's PID_LAYOUT_OPTIONS. */
+/* What a layout tells the code that every layout shares, beside its shifts: PID_OPTIONS_OF(k). */
 #define PID_OPTION_INTEGRAL_ACTION 0x01u
 #define PID_OPTION_DERIVATIVE_ACTION 0x02u
 #define PID_OPTION_WIDE_INTEGRAL 0x04u
 #define PID_OPTION_REVERSE_ACTING 0x08u
 #define PID_OPTION_P_ON_MEASUREMENT 0x10u
+#define PID_OPTIONS_OF(k)                                                                                  \
+    ((PID_L##k##_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                                     \
+     (PID_L##k##_DERIVATIVE_ACTION ? PID_OPTION_DERIVATIVE_ACTION : 0u) |                                 \
+     (PID_L##k##_WIDE_INTEGRAL ? PID_OPTION_WIDE_INTEGRAL : 0u) |                                         \
+     (PID_L##k##_REVERSE_ACTING ? PID_OPTION_REVERSE_ACTING : 0u) |                                       \
+     (PID_L##k##_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO ? PID_OPTION_P_ON_MEASUREMENT : 0u))
+#define PID_EXPANDED_OPTIONS_OF(k) PID_OPTIONS_OF(k)
+/* The options of the layout being compiled. */
+#define PID_LAYOUT_OPTIONS PID_EXPANDED_OPTIONS_OF(PID_LAYOUT_INDEX)
+/* The options some layout of the firmware has, and those every layout has. */
+#if PID_LAYOUT_COUNT == 1
+#define PID_SOME_OPTIONS PID_OPTIONS_OF(0)
+#define PID_EVERY_OPTION PID_OPTIONS_OF(0)
+#elif PID_LAYOUT_COUNT == 2
+#define PID_SOME_OPTIONS (PID_OPTIONS_OF(0) | PID_OPTIONS_OF(1))
+#define PID_EVERY_OPTION (PID_OPTIONS_OF(0) & PID_OPTIONS_OF(1))
+#elif PID_LAYOUT_COUNT == 3
+#define PID_SOME_OPTIONS (PID_OPTIONS_OF(0) | PID_OPTIONS_OF(1) | PID_OPTIONS_OF(2))
+#define PID_EVERY_OPTION (PID_OPTIONS_OF(0) & PID_OPTIONS_OF(1) & PID_OPTIONS_OF(2))
+#else
+#define PID_SOME_OPTIONS (PID_OPTIONS_OF(0) | PID_OPTIONS_OF(1) | PID_OPTIONS_OF(2) | PID_OPTIONS_OF(3))
+#define PID_EVERY_OPTION (PID_OPTIONS_OF(0) & PID_OPTIONS_OF(1) & PID_OPTIONS_OF(2) & PID_OPTIONS_OF(3))
+#endif
 
 /* Per layout: s·value, with s = −1 for reverse action. */
 #define PID_DIRECTION(value) (PID_REVERSE_ACTING ? -(value) : (value))
@@ -200,6 +223,21 @@ PID_INLINE int64_t clamp_int64(int64_t value, int64_t low, int64_t high)
 PID_INLINE int64_t scale_up(int64_t value, int shift)
 {
     return (int64_t)((uint64_t)value << shift);
+}
+
+/*
+ * Whether a layout's options include option: a constant where every layout of the firmware agrees on
+ * it, so the code that shares them compiles only what some layout needs.
+ */
+PID_INLINE uint8_t has_option(uint8_t options, uint8_t option)
+{
+    if (!(PID_SOME_OPTIONS & option)) {
+        return 0;
+    }
+    if (PID_EVERY_OPTION & option) {
+        return 1;
+    }
+    return (uint8_t)((options & option) != 0);
 }
 
 PID_INLINE int16_t factor_in_range(int16_t factor)

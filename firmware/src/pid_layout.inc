@@ -25,13 +25,6 @@ PID_INLINE void settle_integral(pid_state_t *state, int64_t value)
     }
 }
 
-/* What the code every layout shares needs to know of this one. */
-#define PID_LAYOUT_OPTIONS                                                                                     \
-    ((PID_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                                                 \
-     (PID_DERIVATIVE_ACTION ? PID_OPTION_DERIVATIVE_ACTION : 0u) | (PID_WIDE_INTEGRAL ? PID_OPTION_WIDE_INTEGRAL : 0u) | \
-     (PID_REVERSE_ACTING ? PID_OPTION_REVERSE_ACTING : 0u) |                                                   \
-     (PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO ? PID_OPTION_P_ON_MEASUREMENT : 0u))
-
 void pid_init(pid_state_t *state, const pid_params_t *params)
 {
     init_any_layout(state, params, PID_SUM_SHIFT, PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
