@@ -70,3 +70,11 @@ def build_for(name: str, toml_text: str, variant: host.Variant = "plain") -> Hos
                      config_header)
 
 
+def mnemonics(code: list[str]) -> set[str]:
+    """The instructions' mnemonics, from avrbuild.instructions' text."""
+    return {line.split()[0] for line in code}
+
+
+def calls(code: list[str]) -> bool:
+    """Whether the code calls a function (libgcc's multiply helpers, in a C step)."""
+    return any(mnemonic.endswith("call") for mnemonic in mnemonics(code))

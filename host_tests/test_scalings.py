@@ -25,7 +25,7 @@ from avrpid.targets import avrbuild, host, simavr
 from avrpid.targets.avrbuild import Target
 from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, INCLUDE
 from modes import run_script
-from support import PROFILE, SCALING_LABEL, random_steps
+from support import PROFILE, SCALING_LABEL, calls, mnemonics, random_steps
 
 SHIFTS = (0, 8, 16)
 #: F = 0..13; over them each term takes each byte shift, and direction and P weight take all four pairs.
@@ -101,8 +101,7 @@ def _assembled(elf: Path) -> bool:
     """Whether the ELF's pid_step_l0 is the assembly kernel: its products are inline MULs, where the C
     calls libgcc's multiply helpers."""
     code = [instruction.text for instruction in avrbuild.instructions(elf, "pid_step_l0")]
-    return (any(line.split()[0] == "mul" for line in code)
-            and not any(line.split()[0].endswith("call") for line in code))
+    return "mul" in mnemonics(code) and not calls(code)
 
 
 @pytest.mark.parametrize("layout", SCALINGS + WIDE_KERNEL_SCALINGS + GENERAL_SCALINGS, ids=_name)

@@ -18,7 +18,7 @@ from avrpid.targets import avrbuild, simavr
 from avrpid.targets.avrbuild import Target
 from avrpid.targets.paths import REPORTS
 from modes import run_script
-from support import LAYOUT_CONFIGS, PROFILE, random_steps
+from support import LAYOUT_CONFIGS, PROFILE, calls, mnemonics, random_steps
 
 pytestmark = pytest.mark.simavr
 
@@ -170,12 +170,6 @@ def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: P
         # Mnemonics and operands without the disassembler's comments; the jump to the C moves with the code.
         return [instruction.text.split(";")[0].strip() for instruction in avrbuild.instructions(elf, "pid_step_l0")
                 if "pid_step_special" not in instruction.text]
-
-    def mnemonics(code: list[str]) -> set[str]:
-        return {line.split()[0] for line in code}
-
-    def calls(code: list[str]) -> bool:
-        return any(mnemonic.endswith("call") for mnemonic in mnemonics(code))
 
     kernel = step_code(Target("atmega328p", "-Os"))
     assert "mul" in mnemonics(kernel) and not calls(kernel)  # inline MULs, no libgcc helper

@@ -215,7 +215,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
 
@@ -227,7 +226,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
 #endif
@@ -240,7 +238,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
 #endif
@@ -253,7 +250,6 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 #include "pid_terms_int64.inc"
 #include "pid_special_int64.inc"
 #include "pid_step_int64.inc"
-#undef integral_of
 #undef settle_integral
 #undef PID_LAYOUT_INDEX
 #endif

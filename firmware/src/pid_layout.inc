@@ -1,16 +1,9 @@
 /*
- * pid_layout.inc: a layout's integral access, and its pid_init() and pid_set_params(), which pass the
+ * pid_layout.inc: a layout's integral update, and its pid_init() and pid_set_params(), which pass the
  * layout's shifts and options to the one shared implementation in pid.c. Compiled by pid.c once per
  * layout (see pid_internal.h); the names below are that layout's.
  */
-#define integral_of PID_LAYOUT_NAME(integral_of)
 #define settle_integral PID_LAYOUT_NAME(settle_integral)
-
-/* The integral, in its units: the 64-bit one with PID_WIDE_INTEGRAL. */
-PID_INLINE int64_t integral_of(const pid_state_t *state)
-{
-    return PID_WIDE_INTEGRAL ? wide_integral_of(state) : state->integral;
-}
 
 /*
  * clamp(value, the integral's limits), stored as the integral. |value| below 2^63 − 2^31: the limits are

@@ -128,15 +128,11 @@ def _span(low: int, high: int) -> str:
 
 
 def _bytes(alone: int, with_helpers: int) -> str:
-    return f"{alone} ({with_helpers})" if alone else "—"
+    return reports.bytes_cell(alone, with_helpers, missing="—")
 
 
 def _bound(row: CycleRow) -> str:
-    if row.kernel_covered is None:
-        return "—"
-    if not row.kernel_covered:
-        return "not covered"
-    return str(row.kernel_bound) if row.kernel_bound is not None else "none (loops)"
+    return reports.bound_cell(row, missing="—", uncovered="not covered", loops="none (loops)")
 
 
 def _budget(row: CycleRow) -> str:

@@ -4,6 +4,7 @@ calls every function of every controller, built with avr-gcc and measured from i
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,12 +97,15 @@ def _slug(name: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
 
 
-def _symbols_added(name: str, configs: list[config_module.Config], target: Target) -> tuple[int, int, int, int]:
-    """(layouts, code, avrpid's data, states) that calling every function adds to the bare program."""
+@functools.cache
+def _symbols_added(configs: tuple[config_module.Config, ...], target: Target) -> tuple[int, int, int, int]:
+    """(layouts, code, avrpid's data, states) that calling every function adds to the bare program; once
+    per set of controllers, which a firmware alone and beside others share."""
     derived = factors.derive_all(configs)
     layouts, controllers = header.controllers_of(derived)
-    directory = BUILD / "reports" / "footprint" / _slug(name)
-    header.write_if_changed(directory / "pid_config.h", header.render(derived, name), create_directory=True)
+    names = "+".join(config.name for config in configs)
+    directory = BUILD / "reports" / "footprint" / _slug(f"{names} {target.slug}")
+    header.write_if_changed(directory / "pid_config.h", header.render(derived, names), create_directory=True)
     tables = []
     for calls in (True, False):
         source = directory / f"program_{'calls' if calls else 'none'}.c"
@@ -117,9 +121,8 @@ def _symbols_added(name: str, configs: list[config_module.Config], target: Targe
 
 
 def measure(name: str, configs: list[config_module.Config], target: Target = TARGET) -> FootprintRow:
-    layouts, code, library_data, states = _symbols_added(name, configs, target)
-    alone = [code] if len(configs) == 1 else [
-        _symbols_added(f"{name} {config.name} alone", [config], target)[1] for config in configs]
+    layouts, code, library_data, states = _symbols_added(tuple(configs), target)
+    alone = [_symbols_added((config,), target)[1] for config in configs]
     return FootprintRow(name, len(configs), layouts, code, sum(alone), max(alone), library_data, states)
 
 

@@ -304,13 +304,18 @@ def budget_cell(row: CycleRow) -> str:
     return f"<= {budget.maximum} {met}" + ("" if budget.gated else " (reported)")
 
 
-def bound_cell(row: CycleRow) -> str:
-    """The kernel's longest path; "loops" where it has no static bound, "-" for the C."""
+def bound_cell(row: CycleRow, missing: str = "-", uncovered: str = "uncovered", loops: str = "loops") -> str:
+    """The kernel's longest path; ``loops`` where it has no static bound, ``missing`` for the C."""
     if row.kernel_covered is None:
-        return "-"
+        return missing
     if not row.kernel_covered:
-        return "uncovered"
-    return str(row.kernel_bound) if row.kernel_bound is not None else "loops"
+        return uncovered
+    return str(row.kernel_bound) if row.kernel_bound is not None else loops
+
+
+def bytes_cell(alone: int, with_helpers: int, missing: str = "-") -> str:
+    """A function's bytes alone and, in brackets, with its helpers; ``missing`` where none were measured."""
+    return f"{alone} ({with_helpers})" if alone else missing
 
 
 def cycle_report() -> tuple[list[CycleRow], str]:
@@ -338,7 +343,7 @@ def size_report(demo_elf: Path) -> tuple[list[SizeRow], str]:
     sections = avrbuild.section_sizes(demo_elf)
     def peer_cell(figures: dict[str, Anchor], flags: str) -> str:
         anchor = figures.get(flags)
-        return f"{anchor.bytes_alone} ({anchor.bytes_with_helpers})" if anchor and anchor.bytes_alone else "-"
+        return bytes_cell(anchor.bytes_alone, anchor.bytes_with_helpers) if anchor else "-"
 
     table = text_table(
         ["configuration", "target", "pid_step", "+ helpers", "helpers", "special step", "RAM state+params",
