@@ -26,8 +26,9 @@ def _relative(path: Path) -> str:
 @task
 def setup(c: Context) -> None:
     """Install what is missing of the Debian AVR toolchain (gcc-avr avr-libc binutils-avr simavr
-    libsimavr-dev), of arduino-builder and arduino-core-avr (the Arduino tests), and of chromium, which
-    the report's browser test uses."""
+    libsimavr-dev), of arduino-builder and arduino-core-avr (the Arduino tests), of clang and its
+    sanitizer runtime (the host tests' second UBSan build), and of chromium, which the report's browser
+    test uses."""
     everything = toolchain.PACKAGES + toolchain.BROWSER_PACKAGES
     missing = toolchain.missing_packages(everything)
     if not missing:

@@ -71,9 +71,9 @@ def avr221_header() -> Path:
     return generated_header("full_range", LAYOUT_CONFIGS["full_range"])
 
 
-@pytest.fixture(scope="session", params=["plain", "ubsan"])
+@pytest.fixture(scope="session", params=host.VARIANTS)
 def host_build(request: pytest.FixtureRequest, example_header: Path) -> HostBuild:
-    """pid.c compiled for the host, plainly and with UBSan (any undefined behaviour aborts)."""
+    """pid.c compiled for the host, plainly and with gcc's and clang's UBSan (any undefined behaviour aborts)."""
     return HostBuild(f"host-{request.param}", host.build(example_header, request.param),
                      header.read_layout(example_header), example_header)
 
@@ -85,7 +85,7 @@ def avr221_build(avr221_header: Path) -> HostBuild:
 
 
 @pytest.fixture(scope="session", ids=lambda case: f"{case[0]}-{case[1]}",
-                params=[(name, variant) for name in LAYOUT_CONFIGS for variant in ("plain", "ubsan")])
+                params=[(name, variant) for name in LAYOUT_CONFIGS for variant in host.VARIANTS])
 def layout_build(request: pytest.FixtureRequest) -> HostBuild:
     """pid.c on the host in each extra layout, plainly and with UBSan."""
     name, variant = request.param

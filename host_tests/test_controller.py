@@ -5,20 +5,24 @@ from __future__ import annotations
 
 import dataclasses
 import random
+import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from avrpid import model
+from avrpid.gen import config, factors
 from avrpid.model import INTEGRAL_LIMIT, Layout, PidParams
 from avrpid.sim import vectors
 from avrpid.targets import host
+from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES, library_files
 from modes import run_script
-from support import PROFILE, HostBuild, random_steps
+from support import PROFILE, HostBuild, build_for, random_steps
 
 INT16 = st.integers(-32768, 32767)
 FACTOR = st.one_of(st.sampled_from([0, 1, 127, 128, 32767]), st.integers(0, 32767))
@@ -90,6 +94,41 @@ def test_every_layout_equals_the_model_through_mode_and_gain_changes(layout_buil
     assert [failure for failure in failures if failure] == []
 
 
+OUT_OF_RANGE_EXAMPLES = {"full": 60, "quick": 10}[PROFILE]
+
+
+@settings(max_examples=OUT_OF_RANGE_EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(first=params(), second=params(), seed=st.integers(0, 2**32 - 1))
+def test_every_layout_normalises_out_of_range_parameters_as_the_model(layout_build: HostBuild, first: PidParams,
+                                                                      second: PidParams, seed: int) -> None:
+    """Negative factors of every kind (the setpoint weights' included), integral limits beyond 2^29 and in
+    the wrong order, output limits crossed: pid_init and pid_set_params normalise them as the model does, in
+    every layout, so that the layouts with weight factors check their clamps too."""
+    samples = vectors.random_samples(seed, 64)
+    controller, reference = host.HostPid(layout_build.module, first), model.Pid(layout_build.layout, first)
+    outputs = [(controller.step(*sample), reference.step(*sample)) for sample in samples[:32]]
+    controller.set_params(second)
+    reference.set_params(second)
+    outputs += [(controller.step(*sample), reference.step(*sample)) for sample in samples[32:]]
+    assert [host_output for host_output, _ in outputs] == [model_output for _, model_output in outputs]
+    assert controller.integral == reference.integral
+
+
+def test_the_host_build_is_rebuilt_when_any_file_pid_c_includes_changes() -> None:
+    """The host builds are cached by the content of what they depend on: every file that pid.c includes,
+    directly or through another, must be among those."""
+    included, pending = set(), [LIBRARY_SOURCES[0]]
+    while pending:
+        for name in re.findall(r'^#include "([^"]+)"', pending.pop().read_text(), re.MULTILINE):
+            path = next((folder / name for folder in (INCLUDE, LIBRARY_SOURCES[0].parent) if (folder / name).exists()),
+                        None)
+            if path is not None and path not in included:
+                included.add(path)
+                pending.append(path)
+    assert len(included) >= 8 and included <= set(library_files())
+
+
 def test_long_saturation_holds_the_integral_at_its_limit(host_build: HostBuild) -> None:
     parameters = PidParams(32767, 32767, 32767, -32768, 32767, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)
     controller = host.HostPid(host_build.module, parameters)
@@ -153,22 +192,52 @@ def test_windup_is_bounded_by_the_output_range(avr221_build: HostBuild) -> None:
     assert controller.step(0, 32767) < 32767
 
 
-def test_ubsan_build_really_traps_signed_overflow() -> None:
-    """The UBSan variant proves something only if undefined behaviour would abort it."""
-    program = textwrap.dedent("""
-        from avrpid.targets import cbuild
-        module = cbuild.build("_avrpid_overflow_probe", "int32_t add(int32_t a, int32_t b);",
-                              "#include <stdint.h>\\nint32_t add(int32_t a, int32_t b) { return a + b; }",
-                              compile_args=["-O1", "-fsanitize=undefined", "-fno-sanitize-recover=all"],
-                              link_args=["-fsanitize=undefined"])
-        print(module.lib.add(1, 2))
-        module.lib.add(2**31 - 1, 1)
+def _in_a_fresh_process(config_header: Path, variant: str, calls: str) -> subprocess.CompletedProcess[str]:
+    """Run ``calls`` on ``lib``, the host build of ``config_header`` in ``variant``, in a child process: undefined
+    behaviour aborts a sanitized build, and should fail a test, not end the test run."""
+    program = textwrap.dedent(f"""
+        from pathlib import Path
+        from avrpid.targets import host
+        module = host.build(Path({str(config_header)!r}), {variant!r})
+        ffi, lib = module.ffi, module.lib
+    """) + textwrap.dedent(calls)
+    return subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, check=False)
+
+
+@pytest.mark.parametrize("variant", host.SANITIZED)
+def test_the_sanitized_variants_really_trap_signed_overflow(example_header: Path, variant: str) -> None:
+    """A sanitized variant proves something only if undefined behaviour aborts it: an addition compiled into
+    the variant's own module, with its own flags, overflows."""
+    result = _in_a_fresh_process(example_header, variant, """
+        print(lib.avrpid_host_probe_add(1, 2))
+        lib.avrpid_host_probe_add(2**31 - 1, 1)
         print("not trapped")
     """)
-    result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, check=False)
     assert result.stdout.splitlines()[:1] == ["3"]
     assert result.returncode != 0 and "not trapped" not in result.stdout
     assert "signed integer overflow" in result.stderr
+
+
+# Kp 2, Ti 0.32 s, Td 0.02 s, N = 10 at T = 10 ms: the filter factor is 54613, above 32768, where the low
+# half of distance × filter_factor overflowed a 32-bit int when formed from two promoted uint16_t.
+LARGE_FILTER_FACTOR = ("[pid]\nsample_period = 0.01\nkp = 2.0\nti = 0.32\ntd = 0.02\nn = 10\n"
+                       "[output]\nmin = 0\nmax = 1023\n")
+
+
+@pytest.mark.parametrize("variant", host.SANITIZED)
+def test_a_filter_factor_above_32768_is_defined_behaviour(variant: str) -> None:
+    build = build_for("large_filter_factor", LARGE_FILTER_FACTOR)
+    params_ = factors.derive_all(config.parse_controllers(LARGE_FILTER_FACTOR, "large_filter_factor"))[0].params
+    assert params_.filter_factor == 54613  # 65536·T/(T + Td/N) = 65536·10/12, rounded
+    result = _in_a_fresh_process(build.config_header, variant, f"""
+        params = ffi.new("pid_params_t *", {host.params_values(params_, [build.layout])!r})
+        state = ffi.new("pid_state_t *")
+        lib.pid_init_l0(state, params)
+        print([lib.pid_step_l0(state, 0, measurement) for measurement in (0, 1, 1, -300, 300)])
+    """)
+    assert result.returncode == 0, result.stderr
+    expected = model.run(build.layout, params_, [(0, 0), (0, 1), (0, 1), (0, -300), (0, 300)])
+    assert result.stdout.strip() == str(expected)
 
 
 def test_random_parameters_cover_the_accepted_range() -> None:

@@ -92,7 +92,7 @@ def _lane_parameters(name: str, generator: random.Random) -> list[tuple[int, Lay
             for controller in named]
 
 
-@pytest.mark.parametrize("variant", ["plain", "ubsan"])
+@pytest.mark.parametrize("variant", host.VARIANTS)
 @pytest.mark.parametrize("name", sorted(MIXED))
 def test_every_controller_equals_the_model_on_the_host_while_the_others_run(name: str, variant: str) -> None:
     module = host.build(mixed_header(name), variant)  # type: ignore[arg-type]

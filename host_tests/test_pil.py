@@ -7,6 +7,7 @@ import io
 import shutil
 import subprocess
 import textwrap
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -30,8 +31,21 @@ def result(request: pytest.FixtureRequest) -> pil_report.ScenarioResult:
 def test_scenario_meets_every_bound(result: pil_report.ScenarioResult) -> None:
     failed = [check for check in result.checks if not check.passed]
     assert not failed, failed
+    # A measurement without a bound would pass whatever it is: every shipped scenario states them all.
+    unchecked = [check.name for check in result.checks if not check.checked]
+    assert not unchecked, unchecked
+    stated = tomllib.loads(result.scenario.text)["bounds"]
+    assert {"max_iae", "max_overshoot", "max_settling_time"} <= set(stated)
     assert result.cross.first_divergence is None
     assert len(result.run.outputs) == result.scenario.samples - 1  # every timer tick after the first T
+
+
+def test_a_bound_left_out_is_reported_as_not_checked() -> None:
+    check = pil.bounded("step at 0 s: IAE", 12.5, None)
+    assert check.passed and not check.checked
+    assert not pil.bounded("step at 0 s: IAE", 12.5, 12.0).passed
+    assert pil_report.check_line(check) == "     ok   step at 0 s: IAE: 12.5 (not checked: no bound stated)"
+    assert pil_report.check_line(pil.bounded("IAE", 12.5, 20.0)) == "     ok   IAE: 12.5 (bound 20)"
 
 
 def test_firmware_reads_exactly_what_the_plant_and_schedule_present(result: pil_report.ScenarioResult) -> None:

@@ -56,8 +56,9 @@ GENERAL_SCALINGS = [
     Layout(sum_shift=0, p_shift_down=5, d_shift_down=2, integral_shift_down=12, reverse=True, derivative_filter=True,
            back_calculation=True),
 ]
-#: The C on the host under UBSan; in simavr the kernel with and without MUL, and the 328P's portable C.
-BUILDS = ("host-ubsan", Target("atmega328p", "-Os"), Target("attiny85", "-Os"),
+#: The C on the host under gcc's and clang's UBSan; in simavr the kernel with and without MUL, and the 328P's
+#: portable C.
+BUILDS = ("host-ubsan", "host-clang-ubsan", Target("atmega328p", "-Os"), Target("attiny85", "-Os"),
           Target("atmega328p", "-Os", portable_c=True))
 PARAMETER_SETS = {"full": 40, "quick": 3}[PROFILE]  # 40 × 256 random steps: a layout's required count
 STEPS_PER_SET = 256
@@ -120,7 +121,7 @@ def _fresh_controllers(build: str | Target, config_header: Path) -> Callable[[Pi
             runner.init(parameters)
             return runner
         return fresh
-    module = host.build(config_header, "ubsan")
+    module = host.build(config_header, build.removeprefix("host-"))  # type: ignore[arg-type]
     return lambda parameters: host.HostPid(module, parameters)
 
 

@@ -67,7 +67,9 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
         int32_t target = (int32_t)clamp_int64(derivative, 1 - PID_DECISIVE, PID_DECISIVE - 1);
         int32_t distance = target - state->derivative;
         uint16_t fraction = state->derivative_fraction;
-        uint16_t product_low = (uint16_t)((uint16_t)(uint32_t)distance * params->filter_factor);
+        /* The low half of d·f, formed unsigned: two uint16_t operands would promote to a signed 32-bit
+         * int and overflow there. */
+        uint16_t product_low = (uint16_t)((uint32_t)(uint16_t)(uint32_t)distance * params->filter_factor);
         uint16_t taken = (uint16_t)(((uint32_t)fraction * params->filter_factor + 0xFFFFu) >> 16);
         int32_t low = (int32_t)fraction + product_low - taken;
 

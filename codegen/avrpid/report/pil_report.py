@@ -56,10 +56,14 @@ def summary(results: list[ScenarioResult]) -> str:
             f"({max(run.busy_cycles, default=0)} of {run.period_cycles} cycles), pid_step "
             f"{run.step_cycles.minimum}-{run.step_cycles.maximum} cycles, {run.overruns} missed samples; "
             f"{run.scenario.duration:g} s simulated in {run.wall_seconds:.2f} s ({run.realtime_factor:.0f}x real time)")
-        lines += [f"     {'ok  ' if check.passed else 'FAIL'} {check.name}: {check.value:.4g} "
-                  f"(bound {check.limit:g}){' ' + check.detail if check.detail else ''}"
-                  for check in result.checks]
+        lines += [check_line(check) for check in result.checks]
     return "\n".join(lines)
+
+
+def check_line(check: pil.Check) -> str:
+    bound = f"bound {check.limit:g}" if check.limit is not None else "not checked: no bound stated"
+    return (f"     {'ok  ' if check.passed else 'FAIL'} {check.name}: {check.value:.4g} ({bound})"
+            f"{' ' + check.detail if check.detail else ''}")
 
 
 def write_json(results: list[ScenarioResult]) -> Path:
@@ -76,7 +80,8 @@ def write_json(results: list[ScenarioResult]) -> Path:
         "pid_step_cycles": {"min": result.run.step_cycles.minimum, "max": result.run.step_cycles.maximum},
         "missed_samples": result.run.overruns,
         "realtime_factor": result.run.realtime_factor,
-        "checks": [{"name": check.name, "value": check.value, "bound": check.limit, "passed": check.passed}
+        "checks": [{"name": check.name, "value": check.value, "bound": check.limit, "checked": check.checked,
+                    "passed": check.passed}
                    for check in result.checks],
     } for result in results], indent=2, default=str) + "\n")
     return path

@@ -42,7 +42,7 @@ def scenario_figure(result: ScenarioResult, path: Path) -> Path:
     response.legend(loc="lower right", fontsize=8)
     response.grid(alpha=0.3)
     text = "\n".join(f"{'✓' if check.passed else '✗'} {check.name}: {check.value:.3g}"
-                     + (f" (≤ {check.limit:g})" if check.limit != float("inf") else "")
+                     + (f" (≤ {check.limit:g})" if check.limit is not None else " (not checked)")
                      for check in result.checks)
     response.text(0.01, 0.99, text, transform=response.transAxes, fontsize=6.5, va="top", family="monospace",
                   bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "lightgray"})

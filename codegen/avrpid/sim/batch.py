@@ -10,7 +10,7 @@ from avrpid.model import PidParams
 from avrpid.sim import simulation as sim
 from avrpid.targets import cbuild
 from avrpid.targets.host import api_cdef, layouts_of, macro_names, params_values
-from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES
+from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES, library_files
 
 _HERE = Path(__file__).resolve().parent
 
@@ -30,7 +30,7 @@ def build(config_header: Path) -> ModuleType:
         '#include "batch.h"',
         sources=[*LIBRARY_SOURCES, _HERE / "batch.c"],
         include_dirs=[INCLUDE, _HERE, config_header.parent],
-        depends=[INCLUDE / "pid.h", _HERE / "batch.h", config_header],
+        depends=[*library_files(), _HERE / "batch.h", config_header],
         compile_args=["-O2"],
         libraries=["m"],
     )

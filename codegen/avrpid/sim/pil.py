@@ -241,8 +241,8 @@ def _timing_checks(run: PilRun) -> list[Check]:
     """No missed sample, and the busiest period's CPU load within its bound."""
     bound = run.scenario.bounds["max_cpu_load"]
     return [Check("missed samples (firmware overrun count)", run.overruns, 0, run.overruns == 0),
-            Check("CPU load of the busiest period", run.cpu_load, bound, run.cpu_load <= min(1.0, bound),
-                  f"{max(run.busy_cycles, default=0)} of {run.period_cycles} cycles")]
+            bounded("CPU load of the busiest period", run.cpu_load, min(1.0, bound if bound is not None else 1.0),
+                    f"{max(run.busy_cycles, default=0)} of {run.period_cycles} cycles")]
 
 
 def evaluate_cascade(run: PilRun, inner: CrossCheck, outer: CrossCheck) -> list[Check]:
@@ -292,9 +292,18 @@ def references(run: PilRun) -> References:
 class Check:
     name: str
     value: float
-    limit: float
+    limit: float | None  # None: the scenario states no bound, so nothing is checked
     passed: bool
     detail: str = ""
+
+    @property
+    def checked(self) -> bool:
+        return self.limit is not None
+
+
+def bounded(name: str, value: float, limit: float | None, detail: str = "") -> Check:
+    """A check of value <= limit; with no limit, a measurement that is shown but not checked."""
+    return Check(name, value, limit, limit is None or value <= limit, detail)
 
 
 def trajectory(run: PilRun) -> sim.Trajectory:
@@ -348,19 +357,17 @@ def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
     from_ideal, from_host = deviation(run, refs.ideal), deviation(run, refs.fixed_point)
     checks = [
         _equal_to_host("firmware outputs = host pid_step", checked, run), *_timing_checks(run),
-        Check("max |y PIL − y ideal float|", from_ideal, bounds["max_deviation_from_ideal"],
-              from_ideal <= bounds["max_deviation_from_ideal"]),
-        Check("max |y PIL − y host fixed-point|", from_host, bounds["max_deviation_from_host"],
-              from_host <= bounds["max_deviation_from_host"]),
+        bounded("max |y PIL − y ideal float|", from_ideal, bounds["max_deviation_from_ideal"]),
+        bounded("max |y PIL − y host fixed-point|", from_host, bounds["max_deviation_from_host"]),
     ]
     recovery = recovery_time(run)
     if recovery is not None:
-        checks.append(Check(f"recovery after the load change at {run.scenario.loads[-1][0]:g} s", recovery,
-                            bounds["max_recovery_time"], recovery <= bounds["max_recovery_time"]))
+        checks.append(bounded(f"recovery after the load change at {run.scenario.loads[-1][0]:g} s", recovery,
+                              bounds["max_recovery_time"]))
     return checks + step_checks(trajectory(run), step_segments(run), bounds, "step")
 
 
-def step_checks(path: sim.Trajectory, segments: list[tuple[float, int, int]], bounds: dict[str, float],
+def step_checks(path: sim.Trajectory, segments: list[tuple[float, int, int]], bounds: dict[str, float | None],
                 label: str) -> list[Check]:
     """Overshoot, settling time, steady-state error and IAE of each setpoint step, against the bounds."""
     checks = []
@@ -370,5 +377,5 @@ def step_checks(path: sim.Trajectory, segments: list[tuple[float, int, int]], bo
                                    ("settling time", metrics.settling_time, "max_settling_time"),
                                    ("steady-state error", metrics.steady_state_error, "max_steady_state_error"),
                                    ("IAE", metrics.iae, "max_iae")):
-            checks.append(Check(f"{label} at {moment:g} s: {name}", value, bounds[bound], value <= bounds[bound]))
+            checks.append(bounded(f"{label} at {moment:g} s: {name}", value, bounds[bound]))
     return checks

@@ -26,15 +26,16 @@ from avrpid.sim import simulation as sim
 
 CONTROLLER_TABLES = ("pid", "input", "output", "anti_windup", "target")
 
-#: Bound name -> (default, meaning); every bound is an upper limit.
-BOUNDS: dict[str, tuple[float, str]] = {
-    "max_deviation_from_ideal": (math.inf, "|y PIL − y ideal float loop|, counts"),
-    "max_deviation_from_host": (math.inf, "|y PIL − y host fixed-point loop|, counts"),
-    "max_overshoot": (math.inf, "overshoot of each setpoint step, fraction of the step"),
-    "max_settling_time": (math.inf, "2 % settling time of each setpoint step, s"),
-    "max_steady_state_error": (math.inf, "mean |error| over the last 10 % of each step, counts"),
-    "max_iae": (math.inf, "integral of |error| over each step, counts·s"),
-    "max_recovery_time": (math.inf, "after the last load change, s until |y − setpoint| stays within 2 %"),
+#: Bound name -> (default, meaning); every bound is an upper limit. A bound without a default that a scenario
+#: does not state is not checked, and the reports say so.
+BOUNDS: dict[str, tuple[float | None, str]] = {
+    "max_deviation_from_ideal": (None, "|y PIL − y ideal float loop|, counts"),
+    "max_deviation_from_host": (None, "|y PIL − y host fixed-point loop|, counts"),
+    "max_overshoot": (None, "overshoot of each setpoint step, fraction of the step"),
+    "max_settling_time": (None, "2 % settling time of each setpoint step, s"),
+    "max_steady_state_error": (None, "mean |error| over the last 10 % of each step, counts"),
+    "max_iae": (None, "integral of |error| over each step, counts·s"),
+    "max_recovery_time": (None, "after the last load change, s until |y − setpoint| stays within 2 %"),
     "max_cpu_load": (1.0, "busiest sample period's CPU time, fraction of T"),
 }
 
@@ -54,7 +55,7 @@ class Scenario:
     duration: float
     setpoints: tuple[tuple[float, int], ...]
     loads: tuple[tuple[float, float], ...]
-    bounds: dict[str, float]
+    bounds: dict[str, float | None]
     #: A cascade: the outer controller (``derived`` is then the inner one) and the plant from the inner
     #: loop's measurement to the outer one's.
     outer: factors.Derived | None = None
@@ -185,7 +186,7 @@ def parse(text: str, path: Path) -> Scenario:
     loads = _schedule(table, "loads", duration, (-1e6, 1e6))
 
     bounds_table = document.get("bounds", {})
-    bounds = {}
+    bounds: dict[str, float | None] = {}
     for key in bounds_table:
         if key not in BOUNDS:
             raise ConfigError(f"bounds.{key}", f"unknown bound; allowed: {', '.join(BOUNDS)}")

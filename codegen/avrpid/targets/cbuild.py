@@ -7,10 +7,12 @@ needed after a change.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import ModuleType
 
@@ -41,11 +43,13 @@ def build(
     compile_args: Sequence[str] = (),
     link_args: Sequence[str] = (),
     libraries: Sequence[str] = (),
+    compiler: str | None = None,
 ) -> ModuleType:
-    """Compile (if needed) and import the cffi module ``stem_<hash>`` under build/cffi."""
+    """Compile (if needed) and import the cffi module ``stem_<hash>`` under build/cffi, with ``compiler`` (a
+    C compiler driver that also links, such as clang) in place of Python's own where it is given."""
     inputs = [*sources, *depends]
     digest = _digest(cdef, source, *map(str, include_dirs), *compile_args, *link_args, *libraries,
-                     *(path.read_bytes() for path in inputs))
+                     compiler or "", *(path.read_bytes() for path in inputs))
     name = f"{stem}_{digest}"
     if name in sys.modules:
         return sys.modules[name]
@@ -64,7 +68,8 @@ def build(
             libraries=list(libraries),
         )
         directory.mkdir(parents=True, exist_ok=True)
-        matches = [Path(builder.compile(tmpdir=str(directory / "work" / name), verbose=False))]
+        with _compiler(compiler):
+            matches = [Path(builder.compile(tmpdir=str(directory / "work" / name), verbose=False))]
         # builder.compile puts the .so in its tmpdir; keep it beside the others for the cache lookup.
         target = directory / matches[0].name
         matches[0].replace(target)
@@ -75,3 +80,21 @@ def build(
     spec.loader.exec_module(module)
     sys.modules[name] = module
     return module
+
+
+@contextlib.contextmanager
+def _compiler(compiler: str | None) -> Iterator[None]:
+    """setuptools compiles with $CC and links with $LDSHARED: both name ``compiler`` for the build's duration."""
+    if compiler is None:
+        yield
+        return
+    saved = {name: os.environ.get(name) for name in ("CC", "LDSHARED")}
+    os.environ.update(CC=compiler, LDSHARED=f"{compiler} -shared")
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value

@@ -7,8 +7,11 @@ so the C compiler, not this file, supplies their values.
 
 from __future__ import annotations
 
+import functools
 import re
+import subprocess
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Literal
@@ -16,14 +19,37 @@ from typing import Literal
 from avrpid.gen import header, macros
 from avrpid.model import Layout, PidParams
 from avrpid.targets import cbuild
-from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES
+from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES, library_files
 
-Variant = Literal["plain", "ubsan"]
+Variant = Literal["plain", "ubsan", "clang-ubsan"]
+#: The variants under a sanitizer: any undefined behaviour aborts the process.
+SANITIZED: tuple[Variant, ...] = ("ubsan", "clang-ubsan")
+VARIANTS: tuple[Variant, ...] = ("plain", *SANITIZED)
 
-_VARIANT_FLAGS: dict[str, tuple[list[str], list[str]]] = {
-    "plain": (["-O2"], []),
-    "ubsan": (["-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all"], ["-fsanitize=undefined"]),
-}
+_SANITIZE = ["-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all"]
+
+
+@dataclass(frozen=True)
+class VariantFlags:
+    compile_args: tuple[str, ...]
+    link_args: tuple[str, ...]
+    compiler: str | None = None  # None: the compiler Python was built with (gcc)
+
+
+@functools.cache
+def variant_flags(variant: Variant) -> VariantFlags:
+    """How a variant is compiled. clang instruments products that gcc narrows before its sanitizer sees
+    them (a uint16_t product promoted to a 32-bit int), so both sanitizers run; clang's runtime is a
+    shared library, found through the module's rpath."""
+    if variant == "plain":
+        return VariantFlags(("-O2",), ())
+    if variant == "ubsan":
+        return VariantFlags((*_SANITIZE,), ("-fsanitize=undefined",))
+    runtime = subprocess.run(["clang", "--print-file-name=libclang_rt.ubsan_standalone-x86_64.so"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    return VariantFlags((*_SANITIZE,), ("-fsanitize=undefined", "-shared-libsan",
+                                        f"-Wl,-rpath,{Path(runtime).parent}"), "clang")
+
 
 _OPTIONAL_TYPES = {  # pid_params_t fields that only some layouts have, and the type of each
     "p_setpoint_factor": "int16_t", "d_setpoint_factor": "int16_t",
@@ -72,6 +98,7 @@ void pid_reset_integrator(pid_state_t *state);
 
 
 _HOST_CDEF = """
+int32_t avrpid_host_probe_add(int32_t a, int32_t b);
 void avrpid_host_steps(pid_state_t *state, int layout, const int16_t *setpoints, const int16_t *measurements,
                        int16_t *outputs, size_t count);
 """
@@ -79,6 +106,13 @@ void avrpid_host_steps(pid_state_t *state, int layout, const int16_t *setpoints,
 _SOURCE = """
 #include <stddef.h>
 #include "pid.h"
+
+/* A signed addition compiled with the library's own flags: the tests make it overflow, to show that the
+ * sanitized variants really abort on undefined behaviour. */
+int32_t avrpid_host_probe_add(int32_t a, int32_t b)
+{
+    return a + b;
+}
 
 /* Runs many steps per call from Python, so property tests are not bound by call overhead. */
 void avrpid_host_steps(pid_state_t *state, int layout, const int16_t *setpoints, const int16_t *measurements,
@@ -114,19 +148,20 @@ def macro_names(*headers: Path) -> list[str]:
 
 def build(config_header: Path, variant: Variant = "plain") -> ModuleType:
     """The compiled controller for the configuration in ``config_header`` (a generated pid_config.h)."""
-    compile_args, link_args = _VARIANT_FLAGS[variant]
+    flags = variant_flags(variant)
     config_header = config_header.resolve()
     pid_header = INCLUDE / "pid.h"
     macros = "".join(f"#define {name} ...\n" for name in macro_names(pid_header, config_header))
     return cbuild.build(
-        f"_avrpid_host_{variant}",
+        f"_avrpid_host_{variant.replace('-', '_')}",
         api_cdef(header.read_layouts(config_header)) + _HOST_CDEF + macros,
         _SOURCE,
         sources=LIBRARY_SOURCES,
         include_dirs=[INCLUDE, config_header.parent],
-        depends=[pid_header, config_header],
-        compile_args=compile_args,
-        link_args=link_args,
+        depends=[*library_files(), config_header],
+        compile_args=flags.compile_args,
+        link_args=flags.link_args,
+        compiler=flags.compiler,
     )
 
 

@@ -16,6 +16,14 @@ INCLUDE = FIRMWARE / "include"
 #: What a host build compiles; AVR builds add the assembly kernel, which guards itself by MUL.
 LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c",)
 AVR_LIBRARY_SOURCES = (*LIBRARY_SOURCES, FIRMWARE / "src" / "pid_step_avr.S")
+
+
+def library_files() -> list[Path]:
+    """Every file a library build reads: pid.c includes its .inc bodies and headers, so a cached build is
+    stale when any of them changes."""
+    return sorted([*(FIRMWARE / "src").iterdir(), *INCLUDE.iterdir()])
+
+
 DEFAULT_CONFIG = FIRMWARE / "config" / "default.toml"
 BUILD = REPO / "build"
 REPORTS = BUILD / "reports"

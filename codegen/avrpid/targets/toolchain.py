@@ -11,11 +11,14 @@ APT_COMMAND = f"apt-get update && apt-get install -y {' '.join(AVR_PACKAGES)}"
 #: Offline Arduino builds (`invoke arduino`, the Arduino library's tests); require_arduino() checks them.
 ARDUINO_PACKAGES = ("arduino-builder", "arduino-core-avr")
 ARDUINO_APT_COMMAND = f"apt-get update && apt-get install -y {' '.join(ARDUINO_PACKAGES)}"
-#: The build packages `invoke setup` installs: the AVR toolchain, then the Arduino builder and core.
-PACKAGES = AVR_PACKAGES + ARDUINO_PACKAGES
+#: clang and its sanitizer runtime: the host tests build pid.c under clang's UBSan beside gcc's.
+HOST_PACKAGES = ("clang", "libclang-rt-14-dev")
+#: The build packages `invoke setup` installs: the AVR toolchain, the Arduino builder and core, and clang.
+PACKAGES = AVR_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES
 #: Only the report's browser test needs these; `invoke setup` installs them with the toolchain.
 BROWSER_PACKAGES = ("chromium",)
-SETUP_COMMAND = f"apt-get update && apt-get install -y {' '.join(AVR_PACKAGES + BROWSER_PACKAGES + ARDUINO_PACKAGES)}"
+SETUP_COMMAND = ("apt-get update && apt-get install -y "
+                 f"{' '.join(AVR_PACKAGES + BROWSER_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES)}")
 
 #: What each package provides that avrpid uses: a program on PATH or a file.
 _EVIDENCE = {
@@ -27,6 +30,8 @@ _EVIDENCE = {
     "chromium": "chromium",
     "arduino-builder": "arduino-builder",
     "arduino-core-avr": "/usr/share/arduino/hardware/arduino/avr/platform.txt",
+    "clang": "clang",
+    "libclang-rt-14-dev": "/usr/lib/llvm-14/lib/clang/14.0.6/lib/linux/libclang_rt.ubsan_standalone-x86_64.so",
 }
 
 
