@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from avrpid.gen import cli
+from avrpid import cli
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "plants"
 BASE = """\
@@ -164,7 +164,7 @@ def test_every_tuning_command_has_help(command: str, capsys: pytest.CaptureFixtu
 
 
 def test_the_command_line_loads_no_tuning_module_until_a_tuning_command_runs() -> None:
-    probe = ("import sys, avrpid.gen.cli; avrpid.gen.cli.parser(); "
+    probe = ("import sys, avrpid.cli; avrpid.cli.parser(); "
              "print(sorted(name for name in sys.modules if name.split('.')[0] in ('control', 'scipy', 'numpy', "
              "'cffi') or name.startswith(('avrpid.sim', 'avrpid.targets', 'avrpid.tune.'))))")
     loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from avrpid.gen import cli
+from avrpid import cli
 from avrpid.sim import plants
 from avrpid.tune import experiment, loop
 
@@ -53,7 +53,7 @@ def test_tune_with_the_experiment_writes_its_configuration_and_plot(tmp_path: Pa
 @pytest.mark.parametrize(("arguments", "expected"), [
     (["--rule", "amigo", "--experiment"], "--experiment: finds Kc and Pc"),
     (["--rule", "tyreus-luyben", "--controller", "PD", "--experiment"], "--controller PD:"),
-    (["--rule", "zn-table", "--plot", "x.png"], "--plot: draws the trial runs of --experiment"),
+    (["--rule", "amigo", "--ms", "1.4"], "--ms: only the migo rule"),
 ])
 def test_experiment_arguments_are_checked_before_it_runs(tmp_path: Path, capsys: pytest.CaptureFixture,
                                                          arguments: list[str], expected: str) -> None:

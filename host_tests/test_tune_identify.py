@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from avrpid.gen import cli
+from avrpid import cli
 from avrpid.sim import plants
 
 

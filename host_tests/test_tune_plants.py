@@ -162,6 +162,36 @@ def test_a_scenario_plant_steps_as_the_simulation_builds_it(tmp_path: Path, tabl
                                                                     rel=1e-12, abs=1e-12)
 
 
+FORMER_KINDS = [
+    ("kind = 'first_order'\ngain = 1.0\ntime_constant = 0.5", 'type = "fopdt"'),
+    ("kind = 'integrator'\ngain = 2.0", 'type = "integrating"'),
+    ("kind = 'second_order'\ngain = 1.0\nnatural_frequency = 4.0\ndamping = 0.5", 'type = "transfer_function"'),
+    ("kind = 'oven'\ngain = 1.0", "type = one of 'fopdt'"),
+]
+
+
+@pytest.mark.parametrize(("table", "replacement"), FORMER_KINDS, ids=[case[1] for case in FORMER_KINDS])
+def test_a_former_kind_is_refused_with_its_replacement(tmp_path: Path, table: str, replacement: str) -> None:
+    path = tmp_path / "scenario.toml"
+    path.write_text(SCENARIO.format(plant=table.replace("'", '"')))
+    for load in (lambda: _plant(table), lambda: scenario.load(path)):
+        with pytest.raises(ConfigError) as raised:
+            load()
+        assert raised.value.field == "plant.kind" and replacement in str(raised.value)
+
+
+def test_a_former_kind_in_a_plant_file_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from avrpid import cli
+
+    path = tmp_path / "plant.toml"
+    path.write_text('[plant]\nkind = "first_order"\ngain = 1.0\ntime_constant = 0.5\n')
+    assert cli.main(["tune", str(path), "--rule", "amigo", "--sample-period", "0.01", "-o",
+                     str(tmp_path / "out.toml")]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"{path}: plant.kind:" in error and 'write type = "fopdt"' in error
+    assert sorted(item.name for item in tmp_path.iterdir()) == ["plant.toml"]
+
+
 def test_a_scenario_refuses_a_fractional_dead_time(tmp_path: Path) -> None:
     path = tmp_path / "scenario.toml"
     path.write_text(SCENARIO.format(plant='type = "fopdt"\ngain = 1.0\ntime_constant = 0.5\ndead_time = 0.015'))

@@ -200,10 +200,13 @@ REFUSALS = [
      "plant.dead_time", "5 sample periods"),
     ("type = 'transfer_function'\nnum = [1.0]\nden = [1.0, -0.5]", design.Request("amigo", "PI", 0.01),
      "plant.den", "unstable"),
-    ("type = 'transfer_function'\nnum = [16.0]\nden = [1.0, 4.0, 16.0]", design.Request("simc", "PI", 0.01),
-     "plant.den", "complex poles"),
-    ("type = 'transfer_function'\nnum = [1.0, 1.0]\nden = [1.0, 3.0, 1.0]", design.Request("lambda", "PI", 0.01),
-     "plant.num", "left-half-plane"),
+    ("type = 'transfer_function'\nnum = [1.0]\nden = [1.0, 1.0, -2.0]", design.Request("migo", "PI", 0.01),
+     "plant.den", "unstable"),
+    ("type = 'transfer_function'\nnum = [16.0]\nden = [1.0, 4.0, 16.0]", design.Request("simc", "PID", 0.01),
+     "--controller PID", "second lag"),
+    (FOPDT, design.Request("amigo", "PI", 0.02, ms=1.4), "--ms", "only the migo rule"),
+    (FOPDT, design.Request("migo", "PI", 0.02, ms=3.0), "--ms", "between 1.1 and 2"),
+    (FOPDT, design.Request("migo", "PD", 0.02), "--controller PD", "PI and PID only"),
     (FOPDT, design.Request("simc", "PID", 0.02), "--controller PID", "second lag"),
     (FOPDT, design.Request("tyreus-luyben", "P", 0.02), "--controller P", "PI and PID only"),
     (FOPDT, design.Request("amigo", "PD", 0.02), "--controller PD", "PI and PID only"),
@@ -224,3 +227,77 @@ def test_rules_refuse_what_they_do_not_cover(plant: str, request_: design.Reques
     else:
         assert str(raised.value).startswith(where + ":")
     assert message in str(raised.value)
+
+
+# Five equal lags (3s + 1)^5 = 243s⁵ + 405s⁴ + 270s³ + 90s² + 15s + 1, and eight (s + 1)^8, expanded: numpy's
+# roots scatter by about eps^(1/m), up to 2 % for m = 8, some of them complex.
+FIVE_LAGS = (243.0, 405.0, 270.0, 90.0, 15.0, 1.0)
+EIGHT_LAGS = (1.0, 8.0, 28.0, 56.0, 70.0, 56.0, 28.0, 8.0, 1.0)
+
+
+@pytest.mark.parametrize(("den", "expected"), [
+    (FIVE_LAGS, [(-1 / 3, 5)]),
+    (EIGHT_LAGS, [(-1.0, 8)]),
+    # (s + 1)²(s + 2) = s³ + 4s² + 5s + 2: a double root beside a single one.
+    ((1.0, 4.0, 5.0, 2.0), [(-2.0, 1), (-1.0, 2)]),
+    # (s + 1)(s + 1.01)(s + 2): close but distinct roots stay apart.
+    ((1.0, 4.01, 5.03, 2.02), [(-2.0, 1), (-1.01, 1), (-1.0, 1)]),
+    # s² + 0.4s + 1: a complex pair, once, with its positive imaginary part.
+    ((1.0, 0.4, 1.0), [(complex(-0.2, math.sqrt(0.96)), 1)]),
+], ids=["five lags", "eight lags", "double and single", "close but distinct", "complex pair"])
+def test_roots_equal_within_the_root_finders_error_are_one_root(den: tuple[float, ...],
+                                                                 expected: list[tuple[complex, int]]) -> None:
+    found = rules.grouped_roots(den)
+    assert [count for _, count in found] == [count for _, count in expected]
+    for (root, _), (value, _) in zip(found, expected):
+        assert root == pytest.approx(value, rel=1e-9, abs=1e-12)
+
+
+def test_five_equal_lags_reduce_by_the_half_rule() -> None:
+    # 2.5/(3s + 1)^5 at T = 0.03: five lags of 3 s; T = 3 + 3/2 = 4.5, L = 3/2 + 3·3 + 0.03/2 = 10.515.
+    plant = _plant(f"type = 'transfer_function'\nnum = [2.5]\nden = {list(FIVE_LAGS)}")
+    model = rules.reduce(plant, 0.03)
+    assert (model.gain, model.method) == (2.5, "half rule")
+    assert model.time_constant == pytest.approx(4.5, rel=TOLERANCE)
+    assert model.dead_time == pytest.approx(10.515, rel=TOLERANCE)
+    assert "-0.3333 (×5)" in model.derivation
+
+
+def _underdamped(zeta: float) -> tuple[float, float]:
+    """L and T of the tangent-and-63 % fit to 1/(s² + 2ζs + 1), from its closed-form step response
+    y = 1 − e^(−ζt)(cos ωd·t + ζ/ωd·sin ωd·t), y' = e^(−ζt)·sin(ωd·t)/ωd, ωd = √(1 − ζ²): the steepest
+    point is where tan(ωd·t) = ωd/ζ, and T63 the first root of y = 1 − 1/e."""
+    from scipy import optimize
+
+    damped = math.sqrt(1 - zeta**2)
+
+    def y(t: float) -> float:
+        return 1 - math.exp(-zeta * t) * (math.cos(damped * t) + zeta / damped * math.sin(damped * t))
+
+    steepest = math.atan2(damped, zeta) / damped
+    slope = math.exp(-zeta * steepest) * math.sin(damped * steepest) / damped
+    dead_time = steepest - y(steepest) / slope
+    t63 = optimize.brentq(lambda t: y(t) - (1 - math.exp(-1)), 0.0, math.pi / damped)
+    return dead_time, t63 - dead_time
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5])
+def test_an_underdamped_plant_gets_the_fopdt_of_its_step_response(zeta: float) -> None:
+    plant = _plant(f"type = 'transfer_function'\nnum = [1.0]\nden = [1.0, {2 * zeta}, 1.0]")
+    model = rules.reduce(plant, 0.01)
+    dead_time, time_constant = _underdamped(zeta)
+    assert model.method == "step-response fit" and "complex poles" in model.derivation
+    assert model.gain == pytest.approx(1.0, rel=TOLERANCE)
+    assert model.dead_time == pytest.approx(dead_time + 0.005, rel=1e-3)
+    assert model.time_constant == pytest.approx(time_constant, rel=1e-3)
+
+
+def test_a_left_half_plane_zero_gets_the_fopdt_of_its_step_response() -> None:
+    # (s + 1)/((2s + 1)(0.5s + 1)(0.1s + 1)): the step response of a first-order-like plant; the fit recovers
+    # its gain exactly and lands between its lags.
+    plant = _plant("type = 'transfer_function'\nnum = [1.0, 1.0]\nden = [0.1, 1.25, 2.6, 1.0]")
+    gains = design.gains_for(plant, design.Request("lambda", "PI", 0.01))
+    model = rules.reduce(plant, 0.01)
+    assert model.method == "step-response fit" and "left-half-plane" in model.derivation
+    assert model.gain == pytest.approx(1.0, rel=TOLERANCE) and 0.1 < model.time_constant < 2.0
+    assert "FOPDT fitted to the step response" in gains.note

@@ -6,7 +6,7 @@
 #
 # Variables: AVRPID_ROOT (the avrpid checkout, default ../..), CONFIG (the TOML), BUILD (the output
 # folder), MCU and F_CPU (the part and its clock, as in the TOML's [target]), AVRPID (the generator;
-# pip install avrpid gives `avrpid`).
+# `python3 -m pip install .` in the avrpid checkout gives `avrpid`).
 
 AVRPID_ROOT ?= ../..
 CONFIG ?= pid_config.toml

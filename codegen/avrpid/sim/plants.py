@@ -40,6 +40,12 @@ TYPES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "transfer_function": (("num", "den"), ("dead_time",)),
 }
 _COMMON_KEYS = ("type", "name")
+#: The kinds older scenario files named, and the plant-file table that replaces each.
+FORMER_KINDS = {
+    "first_order": 'type = "fopdt" (same keys: gain, time_constant, dead_time)',
+    "integrator": 'type = "integrating" (same key: gain)',
+    "second_order": 'type = "transfer_function" with num = [gain·ωn²], den = [1, 2·damping·ωn, ωn²]',
+}
 
 
 @dataclass(frozen=True)
@@ -221,6 +227,12 @@ def from_table(table: Any, prefix: str = "plant") -> Plant:
         raise ConfigError(prefix, "must be a table: [plant] with type = \"fopdt\", \"sopdt\", \"integrating\" "
                           "or \"transfer_function\"")
     kind = table.get("type")
+    if "type" not in table and "kind" in table:
+        replacement = FORMER_KINDS.get(table["kind"])
+        fix = f"write {replacement} instead" if replacement else f"name the plant with type = one of " \
+            f"{', '.join(map(repr, TYPES))}"
+        raise ConfigError(f"{prefix}.kind", f"plant tables name their type, not a kind (got kind = "
+                          f"{table['kind']!r}); {fix}")
     if "type" not in table:
         raise ConfigError(f"{prefix}.type", f"missing; give one of {', '.join(map(repr, TYPES))}")
     if kind not in TYPES:

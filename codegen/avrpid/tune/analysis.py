@@ -11,6 +11,8 @@ from avrpid.tune import loop
 
 #: Above this maximum sensitivity a loop is fragile: a warning says so.
 MS_WARNING = 2.0
+#: A rule whose loop misses the Ms it was designed for by more than this is warned about.
+DESIGN_MS_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -61,10 +63,20 @@ def summary(analysis: Analysis) -> list[str]:
     ]
 
 
-def warnings(analysis: Analysis) -> list[str]:
+def warnings(analysis: Analysis, rule: str | None = None, design_ms: float | None = None) -> list[str]:
+    """What the user should know about the loop; with the rule and its design Ms, whether it holds that Ms."""
+    suggestion = f"; --rule migo --ms {design_ms:g} holds Ms on the sampled loop" if design_ms and rule != "migo" \
+        else ""
     if not analysis.margins.stable:
-        return ["the loop is unstable: choose another rule or controller"]
+        return [f"the loop is unstable: choose another rule or controller{suggestion}"]
+    found = []
     if analysis.margins.ms > MS_WARNING:
-        return [f"Ms = {analysis.margins.ms:.3g} exceeds {MS_WARNING:g}: the loop is fragile (small changes in the "
-                "plant can make it ring or go unstable); a more cautious rule or a larger --tau-c/--lambda helps"]
-    return []
+        found.append(f"Ms = {analysis.margins.ms:.3g} exceeds {MS_WARNING:g}: the loop is fragile (small changes in "
+                     "the plant can make it ring or go unstable); a more cautious rule or a larger --tau-c/--lambda "
+                     "helps")
+    if design_ms is not None and abs(analysis.margins.ms - design_ms) > DESIGN_MS_TOLERANCE:
+        side = "above" if analysis.margins.ms > design_ms else "below"
+        what = "less robust" if side == "above" else "slower"
+        found.append(f"Ms = {analysis.margins.ms:.3g} is {side} {rule}'s design Ms of {design_ms:g} by more than "
+                     f"{DESIGN_MS_TOLERANCE:g}: the loop is {what} than the rule intends{suggestion}")
+    return found

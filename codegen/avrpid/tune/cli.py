@@ -9,10 +9,13 @@ from pathlib import Path
 from avrpid.gen import config, header
 from avrpid.gen.config import ConfigError
 from avrpid.sim import plants
-from avrpid.tune import analysis, design
+from avrpid.tune import analysis, design, plots
 from avrpid.tune import identify as identification
 
 EXIT_BAD_INPUT = 2
+#: From a checkout of avrpid, the command that adds matplotlib.
+INSTALL_PLOT = "python3 -m pip install '.[plot]'"
+NO_MATPLOTLIB = f"matplotlib is not installed, so no plot (from the avrpid checkout: {INSTALL_PLOT})"
 
 
 class InputError(Exception):
@@ -34,15 +37,17 @@ def _same_file(first: Path, second: Path) -> bool:
         return False
 
 
-def check_output(output: Path | None, inputs: list[tuple[str, Path | None]], example: str) -> None:
-    """Refuse an -o that is one of the inputs or lies in a missing directory, before anything is computed."""
+def check_output(output: Path | None, inputs: list[tuple[str, Path | None]], example: str,
+                 option: str = "-o") -> None:
+    """Refuse an output that is one of the inputs or lies in a missing directory, before anything is computed."""
     if output is None:
         return
     for role, path in inputs:
         if path is not None and _same_file(path, output):
-            raise design.UsageError(f"-o {output}: is the {role} itself; write to another file, e.g. -o {example}")
+            raise design.UsageError(f"{option} {output}: is the {role} itself; write to another file, e.g. "
+                                    f"{option} {example}")
     if not output.parent.is_dir():
-        raise design.UsageError(f"-o {output}: directory {output.parent} does not exist; create it first")
+        raise design.UsageError(f"{option} {output}: directory {output.parent} does not exist; create it first")
 
 
 def read_plant(path: Path) -> tuple[plants.Plant, str]:
@@ -62,10 +67,8 @@ def tune(arguments: argparse.Namespace) -> int:
     try:
         check_output(arguments.output, [("plant file", arguments.plant), ("base configuration", arguments.base)],
                      "tuned.toml")
-        if arguments.plot is not None and not arguments.experiment:
-            raise design.UsageError("--plot: draws the trial runs of --experiment; add --experiment or remove it")
         check_output(arguments.plot, [("plant file", arguments.plant), ("base configuration", arguments.base),
-                                      ("configuration", arguments.output)], "experiment.png")
+                                      ("configuration", arguments.output)], "tuned.png", "--plot")
         for name, value in (("--sample-period", arguments.sample_period), ("--step", arguments.step),
                             ("--load", arguments.load)):
             _positive_number(name, value)
@@ -77,7 +80,7 @@ def tune(arguments: argparse.Namespace) -> int:
             except ConfigError as problem:
                 raise InputError(arguments.base, problem) from None
         request = design.Request(arguments.rule, arguments.controller, arguments.sample_period, arguments.tau_c,
-                                 arguments.closed_loop_time)
+                                 arguments.closed_loop_time, arguments.ms)
         found = None
         try:
             if arguments.experiment:
@@ -100,11 +103,14 @@ def tune(arguments: argparse.Namespace) -> int:
     lines = analysis.summary(result)
     head, body = text.split("\n\n", 1)
     text = head + "\n" + "".join(f"# {line}\n" for line in lines) + "\n" + body
-    for warning in [*derived.warnings, *analysis.warnings(result)]:
+    for warning in [*derived.warnings, *analysis.warnings(result, request.rule, request.design_ms)]:
         print(f"avrpid: warning: {name}: {warning}", file=sys.stderr)
     if found is not None:
-        _plot_experiment(found, arguments.plot or (arguments.output.with_suffix(".experiment.png")
-                                                   if arguments.output else None))
+        beside = arguments.plot or arguments.output
+        _plot_experiment(found, beside.with_suffix(".experiment.png") if beside else None)
+    if arguments.plot is not None:
+        _draw(arguments.plot, lambda: plots.tune_figure(plots.tune_data(result, derived, plant, request),
+                                                        arguments.plot))
     if arguments.output is None:
         sys.stdout.write(text)  # the summary is in its comments
         return 0
@@ -127,11 +133,22 @@ def _plot_experiment(found: object, path: Path | None) -> None:
     if experiment.plot(found, str(path)):
         print(f"wrote {path}", file=sys.stderr)
     else:
-        print("avrpid: note: matplotlib is not installed, so no plot (pip install avrpid[plot])", file=sys.stderr)
+        print(f"avrpid: note: {NO_MATPLOTLIB}", file=sys.stderr)
+
+
+def _draw(path: Path, draw) -> None:
+    try:
+        draw()
+    except ImportError:
+        print(f"avrpid: note: {NO_MATPLOTLIB}", file=sys.stderr)
+        return
+    print(f"wrote {path}", file=sys.stderr)
 
 
 def margins(arguments: argparse.Namespace) -> int:
     try:
+        check_output(arguments.plot, [("configuration", arguments.config), ("plant file", arguments.plant)],
+                     "margins.png", "--plot")
         for name, value in (("--step", arguments.step), ("--load", arguments.load),
                             ("--duration", arguments.duration)):
             _positive_number(name, value)
@@ -148,6 +165,8 @@ def margins(arguments: argparse.Namespace) -> int:
     print(f"{arguments.config} on {arguments.plant}, T = {derived.config.gains.sample_period:g} s:")
     for line in analysis.summary(result):
         print(line)
+    if arguments.plot is not None:
+        _draw(arguments.plot, lambda: plots.margins_figure(plots.loop_data(result, derived, plant), arguments.plot))
     return 0
 
 
@@ -160,7 +179,8 @@ def identify(arguments: argparse.Namespace) -> int:
     relay = arguments.kind == "relay"
     try:
         check_output(arguments.output, [("data file", arguments.data)], "plant.toml")
-        check_output(arguments.plot, [("data file", arguments.data), ("plant file", arguments.output)], "fit.png")
+        check_output(arguments.plot, [("data file", arguments.data), ("plant file", arguments.output)], "fit.png",
+                     "--plot")
         if not relay:
             for name, value in (("--amplitude", arguments.amplitude), ("--hysteresis", arguments.hysteresis)):
                 if value is not None:
@@ -222,7 +242,7 @@ def identify(arguments: argparse.Namespace) -> int:
         print(f"RMS residual {fit.rms_residual:.4g} counts", file=sys.stderr)
         plot = arguments.plot or (arguments.output.with_suffix(".png") if arguments.output else None)
         if plot is not None and not identification.plot_step(record, fit, str(plot)):
-            print("avrpid: note: matplotlib is not installed, so no plot (pip install avrpid[plot])", file=sys.stderr)
+            print(f"avrpid: note: {NO_MATPLOTLIB}", file=sys.stderr)
         elif plot is not None:
             print(f"wrote {plot}", file=sys.stderr)
     return 0

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 DOCS = "docs/tuning.md"
-RULES = ("zn-table", "tyreus-luyben", "amigo", "simc", "lambda")
+RULES = ("zn-table", "tyreus-luyben", "amigo", "simc", "lambda", "migo")
 CONTROLLERS = ("P", "PI", "PD", "PID")
 
 
@@ -54,12 +54,15 @@ def register(commands: argparse._SubParsersAction) -> None:
                       help="simc: the closed-loop time constant (default: the model's dead time)")
     tune.add_argument("--lambda", dest="closed_loop_time", type=float, metavar="SECONDS",
                       help="lambda: the closed-loop time constant λ (default: three times the model's dead time)")
+    tune.add_argument("--ms", type=float, metavar="MS",
+                      help="migo: the largest maximum sensitivity allowed (default 1.4)")
     tune.add_argument("--experiment", action="store_true",
                       help="zn-table, tyreus-luyben: find Kc and Pc by AVR221's experiment (P only, gain raised to "
                            "sustained oscillation) on the model with pid.c in the loop, instead of analytically")
     tune.add_argument("--plot", type=Path, metavar="FILE.png",
-                      help="with --experiment: where to draw the trial runs (default: beside -o, as "
-                           ".experiment.png; needs matplotlib)")
+                      help="draw the predicted responses, |S| of the sampled loop and the plant beside the model "
+                           "the rule read (needs matplotlib); with --experiment the trial runs go beside it as "
+                           ".experiment.png (without --plot: beside -o)")
     tune.add_argument("-o", "--output", type=Path, metavar="CONFIG.toml",
                       help="configuration to write (default: print it); its directory must exist")
     _responses(tune)
@@ -74,6 +77,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     margins.add_argument("plant", type=Path, help="plant file (TOML)")
     margins.add_argument("--duration", type=float, metavar="SECONDS",
                          help="length of the predicted responses (default: until the slowest mode has decayed)")
+    margins.add_argument("--plot", type=Path, metavar="FILE.png",
+                         help="draw the predicted responses and |S| of the sampled loop (needs matplotlib)")
     _responses(margins)
     margins.set_defaults(handler=_margins)
 

@@ -18,6 +18,11 @@ if TYPE_CHECKING:
 
 #: Tables of --base that the tuned configuration keeps as they are.
 KEPT_TABLES = ("input", "output", "anti_windup", "target")
+#: The maximum sensitivity a rule was designed for, where it has one.
+DESIGN_MS = {"amigo": 1.4}
+MIGO_DEFAULT_MS = 1.4
+#: migo's --ms: below 1.1 there is hardly any loop gain left; above 2 the loop is fragile.
+MIGO_MS_RANGE = (1.1, 2.0)
 
 
 UsageError = rules.UsageError
@@ -28,6 +33,14 @@ class Request:
     sample_period: float
     tau_c: float | None = None  # simc
     closed_loop_time: float | None = None  # lambda's λ
+    ms: float | None = None  # migo's bound on the maximum sensitivity (default MIGO_DEFAULT_MS)
+
+    @property
+    def design_ms(self) -> float | None:
+        """The Ms the rule aims at, where it has one."""
+        if self.rule == "migo":
+            return self.ms if self.ms is not None else MIGO_DEFAULT_MS
+        return DESIGN_MS.get(self.rule)
 
 
 def gains_for(plant: Plant, request: Request) -> rules.Gains:
@@ -37,9 +50,15 @@ def gains_for(plant: Plant, request: Request) -> rules.Gains:
         raise UsageError("--tau-c: only the simc rule has a closed-loop time constant; remove it")
     if request.closed_loop_time is not None and rule != "lambda":
         raise UsageError("--lambda: only the lambda rule takes λ; remove it or use --rule lambda")
+    if request.ms is not None and rule != "migo":
+        raise UsageError("--ms: only the migo rule takes a bound on Ms; remove it or use --rule migo")
     for name, value in (("--tau-c", request.tau_c), ("--lambda", request.closed_loop_time)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UsageError(f"{name}: must be > 0 seconds (got {value:g})")
+    low, high = MIGO_MS_RANGE
+    if request.ms is not None and not low <= request.ms <= high:
+        raise UsageError(f"--ms: must be between {low:g} and {high:g} (got {request.ms:g}); 1.4 is robust, "
+                         "2 the limit of a fragile loop")
     if rule in ("zn-table", "tyreus-luyben"):
         try:
             point = loop.ultimate_point(plant.sampled(period), reverse=plant.static_gain < 0)
@@ -53,9 +72,28 @@ def gains_for(plant: Plant, request: Request) -> rules.Gains:
         gains = rules.simc(controller, model, request.tau_c)
     elif rule == "amigo":
         gains = rules.amigo(controller, rules.reduce(plant, period))
+    elif rule == "migo":
+        gains = migo_gains(plant, controller, period, request.design_ms or MIGO_DEFAULT_MS)
     else:
         gains = rules.lambda_tuning(controller, rules.reduce(plant, period), request.closed_loop_time)
     return _positive(gains)
+
+
+def migo_gains(plant: Plant, controller: str, period: float, ms: float) -> rules.Gains:
+    """MIGO from AMIGO's gains on the same model, with AMIGO's setpoint weight."""
+    from avrpid.tune import migo
+
+    if controller not in ("PI", "PID"):
+        raise rules.controller_error("migo", controller, ("PI", "PID"))
+    model = rules.reduce(plant, period)
+    start = _positive(rules.amigo(controller, model, check_dead_time=False))
+    kd = start.kp * start.td if start.td else 0.0
+    result = migo.design(plant, period, ms, (start.kp, start.kp / (start.ti or math.inf), kd))
+    ti = result.kp / result.ki
+    td = result.kd / result.kp if result.kd else None
+    note = (f"Ki = {result.ki:.6g}/s, the largest with Ms <= {ms:g} on the sampled loop (Ms {result.ms:.4g} before "
+            f"quantisation), from AMIGO's gains on the model {model.describe()} ({model.derivation})")
+    return rules.Gains(result.kp, ti, td, start.b, result.n, note)
 
 
 def experiment_gains(plant: Plant, request: Request, progress: TextIO | None = None) -> tuple[rules.Gains, Experiment]:

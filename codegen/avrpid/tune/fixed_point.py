@@ -12,7 +12,7 @@ import hashlib
 from pathlib import Path
 from types import ModuleType
 
-from avrpid.gen import cli
+from avrpid.gen import generator
 from avrpid.gen.factors import Derived
 from avrpid.model import Layout
 from avrpid.sim import batch
@@ -28,7 +28,7 @@ def generated_header(config_text: str) -> Path:
     if not source.exists() or source.read_text(encoding="utf-8") != config_text:
         source.write_text(config_text, encoding="utf-8")
     output = directory / "pid_config.h"
-    cli.generate(source, output)
+    generator.generate(source, output)
     return output
 
 

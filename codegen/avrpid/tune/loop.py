@@ -118,14 +118,21 @@ class SampledPlant:
                    np.array(plant.c).reshape(1, -1), plant.dead_time_samples)
 
     @cached_property
-    def rational(self) -> control.TransferFunction:
-        """The plant without its dead time, as a transfer function in z (quick to evaluate on a grid)."""
-        return control.tf(control.ss(self.a, self.b, self.c, [[0.0]], self.sample_period))
+    def rational(self) -> control.StateSpace:
+        """The plant without its dead time, as a state-space model in z."""
+        return control.ss(self.a, self.b, self.c, [[0.0]], self.sample_period)
 
     def response(self, omega: np.ndarray) -> np.ndarray:
-        """G(e^{jωT}), dead time included."""
-        z = np.exp(1j * omega * self.sample_period)
-        return np.atleast_1d(self.rational(z)).reshape(-1) * z ** (-self.delay)
+        """G(e^{jωT}), dead time included.
+
+        C(zI − A)⁻¹B, one linear solve per frequency: a transfer function's coefficients lose every digit
+        for repeated poles near z = 1 (eight equal lags sampled at a hundredth of their time constant).
+        """
+        z = np.exp(1j * np.atleast_1d(omega) * self.sample_period)
+        size = len(self.a)
+        shifted = z[:, None, None] * np.eye(size) - self.a[None, :, :]
+        states = np.linalg.solve(shifted, np.broadcast_to(self.b.astype(complex), (len(z), size, 1)))
+        return (self.c @ states).reshape(-1) * z ** (-self.delay)
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A, B, C of the plant with its dead time as a shift register of held inputs ahead of it."""

@@ -2,7 +2,7 @@
  * StepResponse: avrpid in an Arduino sketch, with the sketch's own controller configuration.
  *
  * The controller is described in pid_config.toml; its header is generated into this folder, before
- * the first compile and after every change of the TOML (pip install avrpid):
+ * the first compile and after every change of the TOML (`python3 -m pip install .` in the avrpid checkout):
  *
  *     avrpid gen pid_config.toml -o pid_config.h
  *
