@@ -74,11 +74,14 @@ def _demo(config_file: str, optimisation: str) -> Path:
 
 @task(pre=[check_toolchain])
 def size(c: Context, config_file: str = _relative(DEFAULT_CONFIG)) -> None:
-    """Print avr-size of the demo firmware, the bytes of pid_step with the libgcc helpers it calls, and
-    what several controllers in one firmware cost against one build each."""
+    """Print avr-size of the demo firmware, the bytes of pid_step with the libgcc helpers it calls, the flash
+    a firmware links for the functions it calls (footprint.FLASH_FLOORS), and what several controllers in
+    one firmware cost against one build each."""
     from avrpid.report import footprint
 
     _, text = reports.size_report(_demo(config_file, "-Os"))
+    print(text)
+    _, text = footprint.floor_report()
     print(text)
     _, text = footprint.footprint_report()
     print(text)
@@ -94,13 +97,18 @@ def cycles(c: Context, check: bool = False) -> None:
     (the last also on ATtiny85). Kernel rows also give the longest path through the kernel ("bound").
     With --check, fail unless every build is bit-exact, the workload runs all of each kernel both ways at
     every branch, every gated cycle budget of reports.CYCLE_BUDGETS holds (by the worst case and, where
-    there is one, by the longest path), and pid_step with its helpers fits reports.SIZE_BUDGET.
+    there is one, by the longest path), pid_step with its helpers fits reports.SIZE_BUDGET, and every
+    gated flash floor of footprint.FLASH_FLOORS holds.
     """
     rows, text = reports.cycle_report()
     print(text)
     if check:
+        from avrpid.report import footprint
+
         size_rows, _ = reports.size_report(_demo(_relative(DEFAULT_CONFIG), "-Os"))
-        failures = reports.budget_failures(rows) + reports.size_failures(size_rows)
+        floor_rows, _ = footprint.floor_report()
+        failures = (reports.budget_failures(rows) + reports.size_failures(size_rows)
+                    + footprint.floor_failures(floor_rows))
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
         print("cycle check: every build bit-exact; every kernel covered; every gated budget met "

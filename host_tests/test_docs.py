@@ -62,6 +62,7 @@ def test_the_headline_block_is_replaced_between_its_markers_only() -> None:
 def test_a_partial_pil_run_is_not_rendered(tmp_path: Path) -> None:
     (tmp_path / "cycles.json").write_text("[]")
     (tmp_path / "size.json").write_text("[]")
+    (tmp_path / "floor.json").write_text("[]")
     (tmp_path / "footprint.json").write_text("[]")
     (tmp_path / "pil.json").write_text(json.dumps([{"scenario": "overrun", "checks": []}]))
     with pytest.raises(docs.MissingMeasurements, match="invoke docs"):

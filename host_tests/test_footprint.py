@@ -1,11 +1,13 @@
-"""Several controllers in one firmware: what they cost in flash and RAM against separate builds."""
+"""What a firmware links for the functions it calls, and several controllers in one firmware: what they cost
+in flash and RAM against separate builds."""
 
 from __future__ import annotations
 
 import pytest
 
 from avrpid.report import footprint
-from avrpid.report.footprint import FootprintRow
+from avrpid.report.footprint import FloorRow, FootprintRow
+from avrpid.targets import avrbuild
 
 ONE_LAYOUT_ALONE = "cascade inner loop (PI) alone"
 ONE_LAYOUT_THRICE = "three PIs of one layout"
@@ -40,3 +42,32 @@ def test_a_second_layout_costs_less_than_a_build_of_its_own(rows: dict[str, Foot
     assert added < (other_alone / 2 if same_integral_width else other_alone), row
     # Each layout's facts for the shared code are data: a few bytes per layout, no code.
     assert 0 < row.library_data <= 8 * row.layouts
+
+
+@pytest.fixture(scope="module")
+def floors() -> dict[str, FloorRow]:
+    measured, _ = footprint.floor_report()
+    return {row.firmware: row for row in measured}
+
+
+#: Code that only manual mode and gain changes reach, by the prefixes of its symbols.
+MODE_CHANGE_CODE = ("pid_step_special", "pid_set_params", "pid_set_manual", "swap_gains", "step_special")
+
+
+@pytest.mark.parametrize("floor", footprint.FLASH_FLOORS, ids=lambda floor: floor.firmware)
+def test_a_firmware_links_only_what_it_calls(floors: dict[str, FloorRow], floor: footprint.FlashFloor) -> None:
+    """Functions the firmware never calls are not linked: pid_step reaches the mode-change step only
+    through the state, so without pid_set_manual and pid_set_params none of that code is there."""
+    linked = {name for name, symbol in avrbuild.symbols(footprint.floor_elf(floor)).items() if symbol.code}
+    mode_changes = {name for name in linked if name.startswith(MODE_CHANGE_CODE)}
+    if {"set_manual", "set_params"} & set(floor.calls):
+        assert any(name.startswith("pid_step_special") for name in mode_changes)
+    else:
+        assert mode_changes == set()
+    assert ("pid_reset_integrator" in linked) == ("reset_integrator" in floor.calls)
+    assert floors[floor.firmware].flash > 0
+
+
+def test_manual_mode_and_gain_changes_add_to_the_floor(floors: dict[str, FloorRow]) -> None:
+    first, second = (floors[floor.firmware] for floor in footprint.FLASH_FLOORS[:2])
+    assert first.flash < second.flash

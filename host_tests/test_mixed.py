@@ -52,9 +52,9 @@ def test_header_names_each_controller_and_shares_layouts(name: str) -> None:
         upper, lower, index = controller.name.upper(), controller.name, controller.layout_index
         assert re.search(rf"^#define PID_{upper}_PARAMS_INIT \{{ PID_{upper}_P_FACTOR, ", text, re.MULTILINE)
         assert re.search(rf"^#define PID_{upper}_LAYOUT +{index} ", text, re.MULTILINE)
-        for action in ("init", "step", "set_params"):
+        for action in header.LAYOUT_FUNCTIONS:
             assert f"#define pid_{lower}_{action} pid_{action}_l{index}\n" in text
-        for action in ("set_manual", "set_automatic", "reset_integrator"):
+        for action in ("set_automatic", "reset_integrator"):
             assert f"#define pid_{lower}_{action} pid_{action}\n" in text
     assert header.read_layouts(mixed_header(name)) == layouts
 
@@ -196,13 +196,14 @@ def test_layouts_of_one_firmware_share_all_but_their_arithmetic(name: str) -> No
     kernel = [index for index, layout in enumerate(layouts) if layout.kernel_features]
     assert kernel and len(kernel) < len(layouts)  # the files mix both kinds
     for index in range(len(layouts)):
-        assert symbols[f"pid_init_l{index}"].size <= 16 and symbols[f"pid_set_params_l{index}"].size <= 16
+        for entry in ("pid_init", "pid_set_params", "pid_set_manual"):
+            assert symbols[f"{entry}_l{index}"].size <= 24, (entry, index)
         assert (symbols[f"pid_step_special_l{index}"].size <= 16) == (index in kernel), index
     copies = [symbol.split(".")[0] for symbol in symbols]
-    for shared in ("init_any_layout", "set_params_any_layout", "step_special_kernel_layout"):
+    for shared in ("init_any_layout", "set_params_any_layout", "set_manual_any_layout", "step_special_kernel_layout"):
         assert copies.count(shared) == 1, shared
     per_layout = {re.sub(r"_l\d$", "", symbol) for symbol in copies if re.search(r"_l\d$", symbol)}
-    assert per_layout <= {"pid_init", "pid_set_params", "pid_step", "pid_step_special", "proportional_derivative",
-                          "add_scaled", "kernel_layout"}, per_layout
+    assert per_layout <= {"pid_init", "pid_set_params", "pid_set_manual", "pid_step", "pid_step_special",
+                          "proportional_derivative", "add_scaled", "kernel_layout"}, per_layout
     # A kernel layout's facts for the shared step are data: a few bytes, not code.
     assert all(symbols[name].size <= 8 for name in symbols if name.startswith("kernel_layout_l"))

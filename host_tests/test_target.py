@@ -235,9 +235,12 @@ def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path
     nm_size = next(int(line.split()[1], 16) for line in listing.splitlines() if line.endswith(" pid_step_l0"))
     assert budget_row.pid_step == nm_size  # the disassembly-based size agrees with the symbol table
     assert budget_row.with_helpers == budget_row.pid_step + sum(budget_row.helpers.values())
-    assert budget_row.helpers == {}  # the kernel calls nothing; manual mode and gain changes jump to pid_step_special
+    # The kernel calls nothing; manual mode and gain changes jump to the step pid_set_manual or pid_set_params
+    # stored in the state.
+    assert budget_row.helpers == {}
     assert reports.size_failures(rows) == []
     # The state: its copy of the parameters (18), the integral and two thresholds (3 x 4), the last
-    # measurement, the manual output and the three old gains of a pending change (5 x 2), the flags (1).
-    assert budget_row.state_ram == 18 + 3 * 4 + 5 * 2 + 1 and budget_row.params_ram == 18
+    # measurement, the manual output and the three old gains of a pending change (5 x 2), the flags (1)
+    # and the mode-change step's address (2).
+    assert budget_row.state_ram == 18 + 3 * 4 + 5 * 2 + 1 + 2 and budget_row.params_ram == 18
     assert "demo firmware" in text and (REPORTS / "size.json").exists()

@@ -75,7 +75,7 @@ int main(void)
         } else if (runner_command == RUNNER_SET_PARAMS) {
             BY_LAYOUT(pid_set_params, controller, &runner_params);
         } else if (runner_command == RUNNER_SET_MANUAL) {
-            pid_set_manual(controller, runner_manual_output);
+            BY_LAYOUT(pid_set_manual, controller, runner_manual_output);
         } else if (runner_command == RUNNER_SET_AUTOMATIC) {
             pid_set_automatic(controller);
         }

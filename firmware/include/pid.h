@@ -18,12 +18,12 @@
  * **Several controllers.** pid_config.h describes one or more controllers
  * and up to four layouts (scaling and features); controllers that share a
  * layout share its code. The functions that depend on the layout exist once
- * per layout k as pid_init_l<k>(), pid_step_l<k>() and pid_set_params_l<k>();
- * pid_config.h names them for each controller, e.g. pid_speed_step() with
- * PID_SPEED_PARAMS_INIT, or, for a configuration with one unnamed
- * controller, pid_init(), pid_step() and pid_set_params() with
- * PID_PARAMS_INIT. The state and parameter types are the same for every
- * controller, as are pid_set_manual(), pid_set_automatic() and
+ * per layout k as pid_init_l<k>(), pid_step_l<k>(), pid_set_params_l<k>() and
+ * pid_set_manual_l<k>(); pid_config.h names them for each controller, e.g.
+ * pid_speed_step() with PID_SPEED_PARAMS_INIT, or, for a configuration with
+ * one unnamed controller, pid_init(), pid_step(), pid_set_params() and
+ * pid_set_manual() with PID_PARAMS_INIT. The state and parameter types are
+ * the same for every controller, as are pid_set_automatic() and
  * pid_reset_integrator(). The descriptions below use the plain names.
  *
  * The file is portable C99 (fixed-width types only, no floating point, no
@@ -173,12 +173,20 @@ typedef struct {
 #endif
 } pid_params_t;
 
+typedef struct pid_state pid_state_t;
+
+/**
+ * The step that runs in manual mode and at a gain change. pid_set_manual() and pid_set_params() store
+ * their layout's in the state, so a firmware that never calls either links none of that code.
+ */
+typedef int16_t (*pid_special_step_t)(pid_state_t *state, int16_t setpoint, int16_t measurement);
+
 /**
  * Controller state. Treat as opaque: it holds a normalised copy of the
  * parameters and the output thresholds derived from them once, so that
  * pid_step() does not recompute them every sample.
  */
-typedef struct {
+struct pid_state {
     pid_params_t params;       /**< Parameters as normalised by pid_init(). */
     int32_t integral;          /**< The integral, in 2^-(PID_SUM_SHIFT + PID_INTEGRAL_SHIFT_DOWN) output counts. */
     int32_t total_below_min;   /**< Sums below this round under output_min. */
@@ -187,6 +195,7 @@ typedef struct {
     int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
     int16_t retune_p_factor;   /**< p_factor before pid_set_params(), while PID_FLAG_RETUNE is set. */
     uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped, ... */
+    pid_special_step_t special_step; /**< What pid_step() hands over to with PID_FLAG_SPECIAL. */
 #if PID_HAS_WIDE_INTEGRAL
     int64_t wide_integral;     /**< The integral of a layout with PID_L<k>_WIDE_INTEGRAL, for `integral`. */
 #endif
@@ -215,7 +224,7 @@ typedef struct {
     int64_t wide_integral_min; /**< The wide integral's limits: integral_min and integral_max (in the sum's units) scaled. */
     int64_t wide_integral_max;
 #endif
-} pid_state_t;
+};
 
 /**
  * @fn void pid_init(pid_state_t *state, const pid_params_t *params)
@@ -305,6 +314,7 @@ typedef struct {
  */
 
 /**
+ * @fn void pid_set_manual(pid_state_t *state, int16_t output)
  * @brief Switch to manual mode: pid_step() returns @p output (clamped to the
  *        output limits) and the integral tracks it, so that switching back
  *        with pid_set_automatic() causes no jump.
@@ -315,7 +325,6 @@ typedef struct {
  * @param state  Initialised controller state.
  * @param output Manual output value.
  */
-void pid_set_manual(pid_state_t *state, int16_t output);
 
 /**
  * @brief Return to automatic mode; the next pid_step() continues from the
@@ -340,7 +349,8 @@ void pid_reset_integrator(pid_state_t *state);
 #define PID_DECLARE_LAYOUT_FUNCTIONS(k)                                                 \
     void pid_init_l##k(pid_state_t *state, const pid_params_t *params);                 \
     int16_t pid_step_l##k(pid_state_t *state, int16_t setpoint, int16_t measurement); \
-    void pid_set_params_l##k(pid_state_t *state, const pid_params_t *params)
+    void pid_set_params_l##k(pid_state_t *state, const pid_params_t *params);           \
+    void pid_set_manual_l##k(pid_state_t *state, int16_t output)
 PID_DECLARE_LAYOUT_FUNCTIONS(0);
 #if PID_LAYOUT_COUNT > 1
 PID_DECLARE_LAYOUT_FUNCTIONS(1);

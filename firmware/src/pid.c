@@ -17,7 +17,7 @@
  */
 #include "pid_internal.h"
 
-void pid_set_manual(pid_state_t *state, int16_t output)
+PID_SHARED void set_manual_any_layout(pid_state_t *state, int16_t output)
 {
     state->manual_output = (int16_t)clamp_int32(output, state->params.output_min, state->params.output_max);
     state->flags |= PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
@@ -43,22 +43,18 @@ void pid_reset_integrator(pid_state_t *state)
  * of it, the sum's shift, the integral's and which of the PID_OPTION_* it has.
  */
 
-/* clamp(value, the integral's limits), stored as the integral: the 64-bit one with a wide integral. */
-static void settle_any_integral(pid_state_t *state, int64_t value, uint8_t options)
+/* The integral clamped to the limits in force, in its own width: after new limits. */
+static void settle_any_integral(pid_state_t *state, uint8_t options)
 {
     if (has_option(options, PID_OPTION_WIDE_INTEGRAL)) {
-        settle_wide_integral(state, value);
+        settle_wide_integral(state, wide_integral_of(state));
     } else {
-        state->integral = (int32_t)clamp_int64(value, state->params.integral_min, state->params.integral_max);
+        state->integral = clamp_integral(state, state->integral);
     }
 }
 
-static int64_t any_integral_of(const pid_state_t *state, uint8_t options)
-{
-    return has_option(options, PID_OPTION_WIDE_INTEGRAL) ? wide_integral_of(state) : state->integral;
-}
-
-static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift, uint8_t integral_shift_down,
+/* One copy for pid_init() and pid_set_params(). */
+PID_NOINLINE static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift, uint8_t integral_shift_down,
                   uint8_t options)
 {
     pid_params_t *own = &state->params;
@@ -84,10 +80,12 @@ PID_SHARED void init_any_layout(pid_state_t *state, const pid_params_t *params, 
                             uint8_t integral_shift_down, uint8_t options)
 {
     adopt(state, params, sum_shift, integral_shift_down, options);
-    pid_reset_integrator(state);
+    /* pid_reset_integrator()'s work, inline: a firmware that never resets links no copy of that. */
+    state->integral = clamp_integral(state, 0);
+    settle_wide_integral(state, 0);
     state->last_measurement = 0;
     state->manual_output = state->params.output_min;
-    save_gains(state);
+    /* No mode-change step is pending (the gains it keeps are saved by pid_set_params()). */
     state->flags = 0;
     clear_optional_history(state);
 }
@@ -101,7 +99,7 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
         state->flags |= PID_FLAG_RETUNE | PID_FLAG_SPECIAL;
     }
     adopt(state, params, sum_shift, integral_shift_down, options);
-    settle_any_integral(state, any_integral_of(state, options), options);
+    settle_any_integral(state, options);
     state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
                                                 state->params.output_max);
 }

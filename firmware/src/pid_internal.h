@@ -77,9 +77,11 @@
 #undef pid_init
 #undef pid_step
 #undef pid_set_params
+#undef pid_set_manual
 #define pid_init PID_LAYOUT_NAME(pid_init)
 #define pid_step PID_LAYOUT_NAME(pid_step)
 #define pid_set_params PID_LAYOUT_NAME(pid_set_params)
+#define pid_set_manual PID_LAYOUT_NAME(pid_set_manual)
 #define pid_step_special PID_LAYOUT_NAME(pid_step_special)
 
 /* Offsets of pid_state_t, for the assembly kernel; pid.c checks them against offsetof. */
@@ -95,7 +97,8 @@
 #define PID_OFFSET_MANUAL_OUTPUT (32 + PID_PARAMS_OPTIONAL_BYTES)
 #define PID_OFFSET_RETUNE_P_FACTOR (34 + PID_PARAMS_OPTIONAL_BYTES)
 #define PID_OFFSET_FLAGS (36 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_WIDE_INTEGRAL (37 + PID_PARAMS_OPTIONAL_BYTES)
+#define PID_OFFSET_SPECIAL_STEP (37 + PID_PARAMS_OPTIONAL_BYTES)
+#define PID_OFFSET_WIDE_INTEGRAL (39 + PID_PARAMS_OPTIONAL_BYTES)
 
 #ifndef __ASSEMBLER__
 
@@ -117,6 +120,7 @@ PID_REQUIRE_OFFSET(pid_state_t, last_measurement, PID_OFFSET_LAST_MEASUREMENT);
 PID_REQUIRE_OFFSET(pid_state_t, manual_output, PID_OFFSET_MANUAL_OUTPUT);
 PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, PID_OFFSET_RETUNE_P_FACTOR);
 PID_REQUIRE_OFFSET(pid_state_t, flags, PID_OFFSET_FLAGS);
+PID_REQUIRE_OFFSET(pid_state_t, special_step, PID_OFFSET_SPECIAL_STEP);
 #if PID_HAS_WIDE_INTEGRAL
 PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
 #endif
@@ -175,9 +179,11 @@ typedef char pid_requires_arithmetic_shift[((int32_t)-256 >> 7) == -2 && ((int64
 #if defined(__GNUC__)
 #define PID_INLINE __attribute__((always_inline)) static inline
 #define PID_NOINLINE __attribute__((noinline))
+#define PID_MAYBE_UNUSED __attribute__((unused))
 #else
 #define PID_INLINE static inline
 #define PID_NOINLINE
+#define PID_MAYBE_UNUSED
 #endif
 /* What every layout shares: with several, one copy, where gcc would inline it into each layout's entry
  * points; with one, gcc may inline it there and fold the layout's constants. */
@@ -372,6 +378,16 @@ PID_INLINE int32_t kernel_derivative(const pid_state_t *state, int16_t measureme
     }
     return multiply_difference(state->params.d_factor, directed_difference(last, measurement, reverse)) >>
            shift_down;
+}
+
+/*
+ * The mode-change step that pid_set_manual() or pid_set_params() stored in the state: called out of line,
+ * so that the C steps' automatic path is compiled as it would be around a direct call.
+ */
+/* Unused where every layout runs the assembly kernel. */
+PID_NOINLINE PID_MAYBE_UNUSED static int16_t hand_over(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    return state->special_step(state, setpoint, measurement);
 }
 
 /* Conditional integration: is e pushing an output that the last step clamped further into its limit? */

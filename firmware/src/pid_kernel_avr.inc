@@ -718,9 +718,16 @@ LOCAL(return_max):
     rjmp LOCAL(return)
 
 LOCAL(special):
-    /* Manual mode or a pending gain change: the C step, with the arguments untouched and r1 zero again. */
+    /*
+     * Manual mode or a pending gain change: the C step that pid_set_manual() or pid_set_params() stored,
+     * with the arguments untouched and r1 zero again. Reached through the state, not by name, so that a
+     * firmware calling neither links none of it. Z is the state until both bytes are read.
+     */
     clr  r1
-    XJMP pid_step_special
+    ldd  r0, Z+SPECIAL_STEP
+    ldd  r31, Z+SPECIAL_STEP+1
+    mov  r30, r0
+    ijmp
     .size pid_step, .-pid_step
 
 

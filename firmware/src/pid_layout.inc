@@ -1,6 +1,7 @@
 /*
- * pid_layout.inc: a layout's integral update, and its pid_init() and pid_set_params(), which pass the
- * layout's shifts and options to the one shared implementation in pid.c. Compiled by pid.c once per
+ * pid_layout.inc: a layout's integral update, and its pid_init(), pid_set_params() and pid_set_manual(),
+ * which pass the layout's shifts and options, or its mode-change step, to the one shared implementation
+ * in pid.c. Compiled by pid.c once per
  * layout (see pid_internal.h); the names below are that layout's.
  */
 #define settle_integral PID_LAYOUT_NAME(settle_integral)
@@ -23,8 +24,18 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
     init_any_layout(state, params, PID_SUM_SHIFT, PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
 }
 
+/* The two calls that make pid_step() hand over to the mode-change step: each names it, pid_step() does not. */
+int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement);
+
 void pid_set_params(pid_state_t *state, const pid_params_t *params)
 {
+    state->special_step = pid_step_special;
     set_params_any_layout(state, params, PID_SUM_SHIFT, PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
+}
+
+void pid_set_manual(pid_state_t *state, int16_t output)
+{
+    state->special_step = pid_step_special;
+    set_manual_any_layout(state, output);
 }
 

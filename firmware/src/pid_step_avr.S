@@ -16,6 +16,7 @@
 #define INTEGRAL         PID_OFFSET_INTEGRAL
 #define LAST_MEASUREMENT PID_OFFSET_LAST_MEASUREMENT
 #define FLAGS            PID_OFFSET_FLAGS
+#define SPECIAL_STEP     PID_OFFSET_SPECIAL_STEP
 #define WIDE_INTEGRAL    PID_OFFSET_WIDE_INTEGRAL
 
 /* The status register's I/O address and its S (sign) bit, as in avr-libc's <avr/io.h>. */

@@ -54,7 +54,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t integral;
 
     if (state->flags & PID_FLAG_SPECIAL) {
-        return pid_step_special(state, setpoint, measurement);
+        return hand_over(state, setpoint, measurement);
     }
     /*
      * The differences and the history first, so no input lives through a multiply; then D, and P

@@ -13,7 +13,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     int32_t total;
 
     if (state->flags & PID_FLAG_SPECIAL) {
-        return pid_step_special(state, setpoint, measurement);
+        return hand_over(state, setpoint, measurement);
     }
     limited = (int32_t)clamp_int64(proportional_derivative(state, setpoint, measurement), -PID_DECISIVE,
                                    PID_DECISIVE);

@@ -184,13 +184,16 @@ def params_initialiser(controller: Controller, layouts: Sequence[Layout]) -> str
     return "{ " + ", ".join(names) + " }"
 
 
+#: The functions that exist once per layout, pid_<name>_l<k>() (pid.h's PID_DECLARE_LAYOUT_FUNCTIONS).
+LAYOUT_FUNCTIONS = ("init", "step", "set_params", "set_manual")
+
+
 def _functions(controller: Controller) -> list[tuple[str, str]]:
     """(name, what it stands for): the controller's functions, by the layout's or the shared ones."""
     prefix, index = controller.function_prefix, controller.layout_index
-    names = [(f"{prefix}{action}", f"pid_{action}_l{index}") for action in ("init", "step", "set_params")]
+    names = [(f"{prefix}{action}", f"pid_{action}_l{index}") for action in LAYOUT_FUNCTIONS]
     if controller.name:
-        names += [(f"{prefix}{action}", f"pid_{action}") for action in ("set_manual", "set_automatic",
-                                                                         "reset_integrator")]
+        names += [(f"{prefix}{action}", f"pid_{action}") for action in ("set_automatic", "reset_integrator")]
     return names
 
 

@@ -20,7 +20,7 @@ from typing import Any, TextIO
 
 from avrpid.gen import config as config_module
 from avrpid.report import footprint, pil_report, reports
-from avrpid.report.footprint import FootprintRow
+from avrpid.report.footprint import FloorRow, FootprintRow
 from avrpid.report.reports import Anchor, CycleRow, SizeRow
 from avrpid.sim import vectors
 from avrpid.targets import avrbuild
@@ -59,10 +59,11 @@ class MissingMeasurements(RuntimeError):
 
 
 def measure(progress: TextIO | None = sys.stderr) -> None:
-    """Write cycles.json, size.json, footprint.json and pil.json (every default scenario) with the tasks'
-    report functions."""
+    """Write cycles.json, size.json, floor.json, footprint.json and pil.json (every default scenario) with the
+    tasks' report functions."""
     reports.cycle_report()
     reports.size_report(_demo())
+    footprint.floor_report()
     footprint.footprint_report()
     pil_report.write_json(pil_report.run_all(pil_report.default_scenarios(), progress))
 
@@ -81,6 +82,7 @@ def _demo() -> Path:
 class Measurements:
     cycles: list[CycleRow]
     sizes: list[SizeRow]
+    floors: list[FloorRow]
     footprints: list[FootprintRow]
     pil: list[dict[str, Any]]
 
@@ -99,6 +101,7 @@ def _json(path: Path) -> list[dict[str, Any]]:
 
 def load(directory: Path = REPORTS) -> Measurements:
     measurements = Measurements(_rows(directory / "cycles.json", CycleRow), _rows(directory / "size.json", SizeRow),
+                                _rows(directory / "floor.json", FloorRow),
                                 _rows(directory / "footprint.json", FootprintRow), _json(directory / "pil.json"))
     scenarios = {entry["scenario"] for entry in measurements.pil}
     expected = {path.stem for path in pil_report.default_scenarios()}
@@ -240,6 +243,13 @@ def size_table(measurements: Measurements) -> str:
                    "`pid_step_special`", "RAM: `pid_state_t` + `pid_params_t`"], rows)
 
 
+def floor_table(measurements: Measurements) -> str:
+    rows = [[row.firmware, row.calls.replace("pid_", "`pid_").replace(", ", "`, ") + "`", str(row.flash),
+             f"≤ {row.budget}, {'gated' if row.gated else 'reported'}: {'met' if row.met else '**not met**'}"]
+            for row in measurements.floors]
+    return _table(["firmware", "calls", "flash bytes added", "budget"], rows)
+
+
 def footprint_table(measurements: Measurements) -> str:
     rows = [[row.firmware, str(row.controllers), str(row.layouts), str(row.code), str(row.separately),
              f"{row.library_data} + {row.states}"] for row in measurements.footprints]
@@ -322,6 +332,18 @@ automatic step and is counted apart (what it shares with `pid_step` is counted o
 RAM is per controller: `pid_state_t` holds its own normalised copy of `pid_params_t`.
 
 {size_table}
+
+## Flash floor
+
+What a firmware links for the functions it calls, on the {footprint_target} with `-ffunction-sections`
+and `--gc-sections` ([`footprint.py`](../codegen/avrpid/report/footprint.py)): the program's flash
+(text and data: avrpid's functions, the libgcc helpers they call, avr-libc's start-up and the
+parameters' initial values) less that of the same program without avrpid. `pid_step` reaches the
+mode-change step through the state, where `pid_set_manual` and `pid_set_params` store it, so a
+firmware that calls neither links none of it. The filtered PID is
+[`firmware/config/filtered.toml`](../firmware/config/filtered.toml), a quadcopter's roll-rate loop.
+
+{floor_table}
 
 ## Several controllers
 
@@ -409,7 +431,8 @@ def render(measurements: Measurements | None = None) -> Documents:
     performance = _PERFORMANCE.format(
         method=PEER_METHOD, calls=_calls(measurements), gain_sets=len(vectors.GAIN_SETS),
         cycle_table=cycle_table(measurements), peer_table=peer_table(measurements),
-        size_table=size_table(measurements), footprint_target=_build(footprint.TARGET.flags),
+        size_table=size_table(measurements), floor_table=floor_table(measurements),
+        footprint_target=_build(footprint.TARGET.flags),
         footprint_table=footprint_table(measurements), pil_table=pil_table(measurements))
     return Documents(performance, _headline(measurements))
 

@@ -1,5 +1,5 @@
-"""What several controllers cost together against each alone: avrpid's flash and RAM in a program that
-calls every function of every controller, built with avr-gcc and measured from its symbols."""
+"""What avrpid costs in a firmware: the flash a program links for the functions it calls (the floor), and
+what several controllers cost together against each alone, in flash and RAM, built with avr-gcc."""
 
 from __future__ import annotations
 
@@ -14,11 +14,12 @@ from avrpid.gen import factors, header
 from avrpid.report import reports
 from avrpid.targets import avrbuild
 from avrpid.targets.avrbuild import Target
-from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, FIRMWARE
+from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, DEFAULT_CONFIG, FIRMWARE
 
 #: The cascade demo's two loops, and the slow-integral PI, whose 48-bit integral makes a layout of its own.
 CASCADE = FIRMWARE / "scenarios" / "cascade" / "motor.toml"
 SLOW_INTEGRAL = FIRMWARE / "config" / "slow_integral.toml"
+FILTERED = FIRMWARE / "config" / "filtered.toml"
 TARGET = Target("atmega328p", "-Os")
 #: The program's own objects, which are not avrpid's.
 _PROGRAM_PREFIX = "program_"
@@ -136,3 +137,102 @@ def footprint_report() -> tuple[list[FootprintRow], str]:
           str(row.library_data), str(row.states)] for row in rows])
     return rows, (f"several controllers, {TARGET.label}: avrpid's flash bytes in a program calling every function "
                   f"of every controller, and in one build per controller, summed; RAM bytes\n{table}\n-> {path}")
+
+
+@dataclass(frozen=True)
+class FlashFloor:
+    """A firmware that calls some of one controller's functions, and the flash avrpid may add to it."""
+
+    firmware: str
+    config: Path
+    calls: tuple[str, ...]  # the functions, by their plain names without pid_
+    budget: int
+    gated: bool  # False: reported beside the measurement (met or NOT met), not enforced
+
+
+#: What a firmware links for the functions it calls, libgcc's helpers, avr-libc's start-up and the
+#: parameters' initial values included, against the same program without avrpid: ATmega328P -Os with
+#: -ffunction-sections and --gc-sections.
+FLASH_FLOORS = (
+    FlashFloor("budget configuration: init + step", DEFAULT_CONFIG, ("init", "step"), 700, False),
+    FlashFloor("budget configuration: + manual mode and gain changes", DEFAULT_CONFIG,
+               ("init", "step", "set_manual", "set_automatic", "set_params"), 1000, False),
+    FlashFloor("filtered PID: init + step + reset_integrator", FILTERED, ("init", "step", "reset_integrator"),
+               1200, False),
+)
+
+
+@dataclass(frozen=True)
+class FloorRow:
+    firmware: str
+    calls: str
+    flash: int  # bytes avrpid adds to the program's flash (text + data)
+    budget: int
+    gated: bool
+
+    @property
+    def met(self) -> bool:
+        return self.flash <= self.budget
+
+
+def floor_program(calls: tuple[str, ...] | None) -> str:
+    """C that calls ``calls`` of the configuration's one controller, or, for None, the same program without
+    avrpid: the volatile input and output are the program's own."""
+    lines = ["#include <stdint.h>", "", "volatile int16_t program_input;", "volatile int16_t program_output;"]
+    if calls is None:
+        return "\n".join([*lines, "", "int main(void)", "{", "    for (;;) {",
+                          "        program_output = program_input;", "    }", "}", ""])
+    body = {
+        "init": "    pid_init(&program_state, &program_params);",
+        "step": "        program_output = pid_step(&program_state, program_input, program_input);",
+        "set_manual": "            pid_set_manual(&program_state, program_output);",
+        "set_automatic": "            pid_set_automatic(&program_state);",
+        "set_params": "            pid_set_params(&program_state, &program_params);",
+        "reset_integrator": "            pid_reset_integrator(&program_state);",
+    }
+    occasional = [body[call] for call in calls if call not in ("init", "step")]
+    return "\n".join([
+        '#include "pid.h"', *lines[1:], "static pid_state_t program_state;",
+        "static const pid_params_t program_params = PID_PARAMS_INIT;", "", "int main(void)", "{", body["init"],
+        "    for (;;) {", body["step"], *(["        if (program_input == 1) {", *occasional, "        }"]
+                                         if occasional else []), "    }", "}", ""])
+
+
+def measure_floor(floor: FlashFloor, target: Target = TARGET) -> FloorRow:
+    directory = floor_elf(floor, target).parent
+    configs = (config_module.load(floor.config),)
+    derived = factors.derive_all(configs)
+    header.write_if_changed(directory / "pid_config.h", header.render(derived, floor.config.name),
+                            create_directory=True)
+    flash = {}
+    for name, calls in (("calls", floor.calls), ("bare", None)):
+        source = directory / f"program_{name}.c"
+        header.write_if_changed(source, floor_program(calls), create_directory=True)
+        sources = [*AVR_LIBRARY_SOURCES, source] if calls is not None else [source]
+        elf = avrbuild.compile_elf(sources, source.with_suffix(".elf"), target, [directory])
+        flash[name] = avrbuild.section_sizes(elf).flash
+    return FloorRow(floor.firmware, ", ".join(f"pid_{call}" for call in floor.calls), flash["calls"] - flash["bare"],
+                    floor.budget, floor.gated)
+
+
+def floor_elf(floor: FlashFloor, target: Target = TARGET) -> Path:
+    """The program of ``floor`` that calls avrpid, as measure_floor built it."""
+    return BUILD / "reports" / "floor" / _slug(f"{floor.firmware} {target.slug}") / "program_calls.elf"
+
+
+def floor_report() -> tuple[list[FloorRow], str]:
+    """Every flash floor measured, written to floor.json, and as a text table."""
+    rows = [measure_floor(floor) for floor in FLASH_FLOORS]
+    path = reports.write_json("floor.json", rows)
+    table = reports.text_table(["firmware", "calls", "flash added", "budget"],
+                               [[row.firmware, row.calls, str(row.flash), floor_budget_cell(row)] for row in rows])
+    return rows, (f"flash floor, {TARGET.label} with --gc-sections: what a program calling these functions links "
+                  f"beyond the same program without avrpid, bytes\n{table}\n-> {path}")
+
+
+def floor_budget_cell(row: FloorRow) -> str:
+    return f"<= {row.budget} {'met' if row.met else 'NOT met'}" + ("" if row.gated else " (reported)")
+
+
+def floor_failures(rows: list[FloorRow]) -> list[str]:
+    return [f"{row.firmware}: {row.flash} bytes > budget {row.budget}" for row in rows if row.gated and not row.met]

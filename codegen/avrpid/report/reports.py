@@ -43,6 +43,13 @@ PEERS: dict[str, dict[str, Anchor]] = {
         "atmega328p -Os": Anchor(718, 1426, 1323, 1755),
         "atmega328p -O2": Anchor(804, 1512, 1347, 1808),
     },
+    # An integer PID for the Uno with a first-order D filter and back-calculation (LOW_FILTERING), on
+    # 2000 random steps at 100 Hz; its libgcc helpers were not measured apart (0: not shown).
+    "kostasKar ArduinoPID `CorePID::compute`": {
+        "atmega328p -Os": Anchor(1006, 0, 999, 1190),
+        "atmega328p -O2": Anchor(978, 0, 999, 1191),
+        "attiny85 -Os": Anchor(0, 0, 1059, 2416),
+    },
 }
 AVR221 = PEERS["AVR221 `pid_Controller`"]
 
@@ -314,8 +321,11 @@ def bound_cell(row: CycleRow, missing: str = "-", uncovered: str = "uncovered", 
 
 
 def bytes_cell(alone: int, with_helpers: int, missing: str = "-") -> str:
-    """A function's bytes alone and, in brackets, with its helpers; ``missing`` where none were measured."""
-    return f"{alone} ({with_helpers})" if alone else missing
+    """A function's bytes alone and, in brackets, with its helpers (where those were measured); ``missing``
+    where none were."""
+    if not alone:
+        return missing
+    return f"{alone} ({with_helpers})" if with_helpers else str(alone)
 
 
 def cycle_report() -> tuple[list[CycleRow], str]:

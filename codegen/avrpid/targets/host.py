@@ -74,7 +74,8 @@ def api_cdef(layouts: Sequence[Layout]) -> str:
     per_layout = "".join(f"""
 void pid_init_l{index}(pid_state_t *state, const pid_params_t *params);
 int16_t pid_step_l{index}(pid_state_t *state, int16_t setpoint, int16_t measurement);
-void pid_set_params_l{index}(pid_state_t *state, const pid_params_t *params);""" for index in range(len(layouts)))
+void pid_set_params_l{index}(pid_state_t *state, const pid_params_t *params);
+void pid_set_manual_l{index}(pid_state_t *state, int16_t output);""" for index in range(len(layouts)))
     return f"""
 typedef struct {{
     int16_t p_factor;
@@ -91,7 +92,6 @@ typedef struct {{
 {wide}    ...;
 }} pid_state_t;
 {per_layout}
-void pid_set_manual(pid_state_t *state, int16_t output);
 void pid_set_automatic(pid_state_t *state);
 void pid_reset_integrator(pid_state_t *state);
 """
@@ -205,7 +205,7 @@ class HostPid:
         getattr(self._lib, f"pid_set_params_l{self.layout_index}")(self._state, self._params(params))
 
     def set_manual(self, output: int) -> None:
-        self._lib.pid_set_manual(self._state, output)
+        getattr(self._lib, f"pid_set_manual_l{self.layout_index}")(self._state, output)
 
     def set_automatic(self) -> None:
         self._lib.pid_set_automatic(self._state)
