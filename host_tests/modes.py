@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import random
 
 from avrpid import model
@@ -38,8 +39,16 @@ def run_interleaved(lanes: list[tuple[object, model.Pid]], samples: list[Sample]
             controller.set_automatic()  # type: ignore[attr-defined]
         elif action == "params":
             new = vectors.random_params(generator)
-            reference.set_params(new)
-            controller.set_params(new)  # type: ignore[attr-defined]
+            chance = generator.random()
+            if chance < 0.5:
+                # The scaling in force, which every layout accepts; another, which every layout refuses.
+                new = dataclasses.replace(new, scaling=reference.scaling)
+            elif chance < 0.75:
+                new = dataclasses.replace(new, scaling=vectors.random_scaling(generator))
+            expected_status = reference.set_params(new)
+            status = controller.set_params(new)  # type: ignore[attr-defined]
+            if status is not None and status != expected_status:
+                return f"lane {lane}: pid_set_params returned {status}, the model {expected_status}"
         elif action == "reset":
             reference.reset_integrator()
             controller.reset_integrator()  # type: ignore[attr-defined]

@@ -83,7 +83,7 @@ def test_the_constants_are_pid_h_s_own_lines_and_repeating_them_is_silent(librar
     constants = (library / "src" / arduino.CONSTANTS_HEADER).read_text(encoding="utf-8")
     pid_h = (INCLUDE / "pid.h").read_text(encoding="utf-8")
     defines = re.findall(r"^#define PID_\w+.*$|^#define AVRPID_VERSION\w*.*$", constants, re.MULTILINE)
-    assert "#define PID_API_VERSION 2" in defines and "#define PID_FACTOR_MAX 32767" in defines
+    assert "#define PID_API_VERSION 3" in defines and "#define PID_FACTOR_MAX 32767" in defines
     assert all(line in pid_h.splitlines() for line in defines)
     # The sketch's order of includes, compiled strictly: pid.h's second definitions must not warn.
     cli.generate(SKETCH / arduino.SKETCH_CONFIG, tmp_path / arduino.SKETCH_HEADER)

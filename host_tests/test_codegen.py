@@ -220,7 +220,7 @@ def test_header_compiles_and_records_any_config_path(tmp_path: Path, directory: 
     assert subprocess.run([str(tmp_path / "probe")], capture_output=True, check=True).stdout == str(source).encode()
     result = _compile_with(text, tmp_path)
     assert result.returncode == 0, result.stderr
-    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 2", "#define PID_API_VERSION 3")
+    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 3", "#define PID_API_VERSION 4")
     (tmp_path / "mismatch").mkdir()
     mismatch = _compile_with(text, tmp_path / "mismatch", pid_h_override=newer_api)
     assert mismatch.returncode != 0 and f"Regenerate with: avrpid gen {recorded} -o" in mismatch.stderr
@@ -407,7 +407,7 @@ def test_header_compiles_and_its_initialiser_fills_pid_params_t(tmp_path: Path) 
 
 
 def test_version_mismatch_tells_the_user_to_regenerate(tmp_path: Path) -> None:
-    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 2", "#define PID_API_VERSION 3")
+    newer_api = (INCLUDE / "pid.h").read_text().replace("#define PID_API_VERSION 3", "#define PID_API_VERSION 4")
     assert newer_api != (INCLUDE / "pid.h").read_text()
     result = _compile_with(GOLDEN.read_text(), tmp_path, pid_h_override=newer_api)
     assert result.returncode != 0

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from avrpid import model
 from avrpid.gen import config, factors
-from avrpid.model import INTEGRAL_LIMIT, Layout, PidParams
+from avrpid.model import INTEGRAL_LIMIT, Layout, PidParams, Scaling
 from avrpid.sim import vectors
 from avrpid.targets import host
 from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES, library_files
@@ -31,6 +31,8 @@ ANY_FACTOR = st.one_of(FACTOR, st.integers(-32768, -1))
 ANY_I_LIMIT = st.one_of(st.sampled_from([0, 1, -1, 128 * 32767, INTEGRAL_LIMIT, -INTEGRAL_LIMIT]),
                         st.integers(-(2**31), 2**31 - 1))
 FRACTION = st.one_of(st.sampled_from([0, 1, 65535]), st.integers(0, 65535))
+# Any four shift bytes, or none (the layout's): a fixed layout must ignore them, another normalise them.
+ANY_SCALING = st.one_of(st.none(), st.builds(Scaling, *[st.integers(0, 255)] * 4))
 
 STEPS_PER_EXAMPLE = 256
 BULK_EXAMPLES = {"full": 400, "quick": 40}[PROFILE]
@@ -43,7 +45,7 @@ def params(draw: st.DrawFn, factor: st.SearchStrategy[int] = ANY_FACTOR) -> PidP
     if draw(st.booleans()):
         low, high = high, low  # max below min must be normalised as well
     return PidParams(draw(factor), draw(factor), draw(factor), low, high, draw(ANY_I_LIMIT), draw(ANY_I_LIMIT),
-                     draw(factor), draw(factor), draw(FRACTION), draw(FRACTION))
+                     draw(factor), draw(factor), draw(FRACTION), draw(FRACTION), draw(ANY_SCALING))
 
 
 def host_outputs(build: HostBuild, parameters: PidParams, samples: list[tuple[int, int]]) -> list[int]:

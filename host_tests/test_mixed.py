@@ -3,6 +3,7 @@ bit-exact to the model on the host (plain and UBSan) and in simavr while the oth
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import re
 import subprocess
@@ -24,8 +25,10 @@ from support import LAYOUT_TARGETS, MIXED_LABEL, PROFILE, generated_header, rand
 MIXED = {path.stem: path for path in sorted((Path(__file__).parent / "mixed").glob("*.toml"))}
 #: Distinct layouts of each file, worked out from its tables: cascade's PI (kernel) and filtered PID
 #: (C) differ; the three zones share features and, here, scaling; four_layouts differs in direction,
-#: weights and anti-windup.
-EXPECTED_LAYOUTS = {"cascade": 2, "zones": 1, "four_layouts": 4}
+#: weights and anti-windup; sixteen's filtered PIDs and PIs, each with a 32- and a 64-bit integral, are
+#: four feature sets, and more scalings than a header holds fixed, so every one is run-time data;
+#: five_pis keeps three scalings fixed for the kernel and gives the other two a run-time layout.
+EXPECTED_LAYOUTS = {"cascade": 2, "zones": 1, "four_layouts": 4, "sixteen": 4, "five_pis": 4}
 SCRIPTS = {"full": 12, "quick": 3}[PROFILE]
 SAMPLES_PER_SCRIPT = {"full": 1200, "quick": 300}[PROFILE]
 
@@ -40,6 +43,37 @@ def mixed_header(name: str) -> Path:
 
 def test_the_files_cover_what_the_tests_assume() -> None:
     assert set(MIXED) == set(EXPECTED_LAYOUTS)
+
+
+def test_controllers_of_one_feature_set_share_a_layout_whatever_their_scaling() -> None:
+    """Sixteen controllers with different gains and sample periods: as many layouts as feature sets, each
+    controller's scaling its own, in its parameters."""
+    derived = controllers("sixteen")
+    layouts, named = header.controllers_of(derived)
+    assert len(derived) == 16 and len({item.layout.scaling for item in derived}) > 4
+    features = {dataclasses.replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0)
+                for layout in layouts}
+    assert len(layouts) == len(features) == 4 and not any(layout.fixed_scaling for layout in layouts)
+    for controller in named:
+        assert layouts[controller.layout_index].derivative_filter == controller.derived.layout.derivative_filter
+
+
+@pytest.mark.parametrize("name", sorted(MIXED))
+def test_a_fixed_layout_runs_only_controllers_of_its_own_scaling(name: str) -> None:
+    """A controller on a layout with its scaling compiled in has exactly that scaling, so the factors mean
+    what they were computed for; every other controller's scaling goes with its parameters."""
+    layouts, named = header.controllers_of(controllers(name))
+    for controller in named:
+        layout = layouts[controller.layout_index]
+        if layout.fixed_scaling:
+            assert layout.scaling == controller.derived.layout.scaling, controller.name
+        assert controller.derived.params.scaling == controller.derived.layout.scaling
+
+
+def test_fixed_and_run_time_layouts_of_the_kernels_features_share_a_firmware() -> None:
+    layouts, _ = header.controllers_of(controllers("five_pis"))
+    kernel = [layout for layout in layouts if layout.kernel_features]
+    assert len(kernel) == 4 and {layout.fixed_scaling for layout in kernel} == {True, False}
 
 
 @pytest.mark.parametrize("name", sorted(MIXED))
@@ -119,7 +153,7 @@ class _RunnerLane:
 
 
 #: Two int64 layouts (weights, back-calculation) and two kernels do not fit the ATtiny85's 8 KB of flash.
-TOO_LARGE = {("four_layouts", "attiny85")}
+TOO_LARGE = {("four_layouts", "attiny85"), ("sixteen", "attiny85"), ("five_pis", "attiny85")}
 
 
 @pytest.mark.simavr
@@ -185,7 +219,11 @@ def test_controllers_of_one_layout_share_one_copy_of_the_code() -> None:
     assert not any(name.endswith("_l1") for name in names)
 
 
-@pytest.mark.parametrize("name", [name for name, count in EXPECTED_LAYOUTS.items() if count > 1])
+#: The files whose layouts mix the kernel's features with others.
+MIXING_KINDS = ("cascade", "four_layouts", "sixteen")
+
+
+@pytest.mark.parametrize("name", MIXING_KINDS)
 def test_layouts_of_one_firmware_share_all_but_their_arithmetic(name: str) -> None:
     """Each layout's pid_init and pid_set_params, and the mode-change step of each layout with the
     kernel's features, pass its facts to one shared implementation; only the steps and the other

@@ -70,7 +70,7 @@ def _name(layout: Layout) -> str:
     direction = "reverse" if layout.reverse else "direct"
     marks = (("_wide", layout.wide_integral), ("_filter", layout.derivative_filter),
              ("_tracking", layout.back_calculation), ("_weights", layout.setpoint_weight_d == "fraction"))
-    features = "".join(name for name, present in marks if present)
+    features = "".join(name for name, present in marks if present) + ("" if layout.fixed_scaling else "_run_time")
     return (f"F{layout.sum_shift}_p{layout.p_shift_down}_d{layout.d_shift_down}_i{layout.integral_shift_down}"
             f"_{direction}_b{'0' if layout.setpoint_weight_p == 'zero' else '1'}{features}")
 
@@ -139,6 +139,37 @@ def test_every_scaling_equals_the_model(layout: Layout, build: str | Target) -> 
                 for gain_set in vectors.GAIN_SETS]
     for _ in range(PARAMETER_SETS):
         parameters = vectors.random_params(generator)
+        samples = vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET)
+        failures.append(run_script(fresh(parameters), layout, parameters, samples, generator))
+        random_steps[label] += len(samples)
+    assert [failure for failure in failures if failure] == []
+
+
+#: Layouts whose scaling is each controller's, which the C runs on every build: the kernel's features
+#: both ways round, and every other feature, with 32- and 64-bit integrals.
+RUN_TIME_SCALINGS = [
+    Layout(fixed_scaling=False),
+    Layout(fixed_scaling=False, wide_integral=True, reverse=True, setpoint_weight_p="zero"),
+    Layout(fixed_scaling=False, setpoint_weight_p="fraction", setpoint_weight_d="fraction", derivative_filter=True,
+           back_calculation=True),
+    Layout(fixed_scaling=False, wide_integral=True, reverse=True, derivative_filter=True, setpoint_weight_d="one"),
+]
+
+
+@pytest.mark.simavr
+@pytest.mark.parametrize("build", BUILDS, ids=lambda build: build if isinstance(build, str) else build.slug)
+@pytest.mark.parametrize("layout", RUN_TIME_SCALINGS, ids=_name)
+def test_every_run_time_scaling_equals_the_model(layout: Layout, build: str | Target) -> None:
+    """Each parameter set brings its own scaling, now and then out of range; the scripts change the gains
+    within it (accepted) and to another (refused, nothing changes)."""
+    config_header = scaling_header(layout)
+    assert header.read_layout(config_header) == layout and not layout.runs_assembly_kernel
+    fresh = _fresh_controllers(build, config_header)
+    label = f"{f'simavr-{build.slug}' if isinstance(build, Target) else build}-{SCALING_LABEL}{_name(layout)}"
+    generator = random.Random(f"run-time-{label}")
+    failures = []
+    for _ in range(PARAMETER_SETS):
+        parameters = dataclasses.replace(vectors.random_params(generator), scaling=vectors.random_scaling(generator))
         samples = vectors.random_samples(generator.getrandbits(32), STEPS_PER_SET)
         failures.append(run_script(fresh(parameters), layout, parameters, samples, generator))
         random_steps[label] += len(samples)

@@ -239,8 +239,10 @@ def test_size_report_counts_pid_step_and_its_libgcc_helpers(example_header: Path
     # stored in the state.
     assert budget_row.helpers == {}
     assert reports.size_failures(rows) == []
-    # The state: its copy of the parameters (18), the integral and two thresholds (3 x 4), the last
+    # The parameters: three factors, two output limits (5 x 2), two integral limits (2 x 4) and the scaling's
+    # four shifts. The state: its copy of them (22), the integral and two thresholds (3 x 4), the last
     # measurement, the manual output and the three old gains of a pending change (5 x 2), the flags (1)
     # and the mode-change step's address (2).
-    assert budget_row.state_ram == 18 + 3 * 4 + 5 * 2 + 1 + 2 and budget_row.params_ram == 18
+    assert budget_row.params_ram == 5 * 2 + 2 * 4 + 4
+    assert budget_row.state_ram == 22 + 3 * 4 + 5 * 2 + 1 + 2
     assert "demo firmware" in text and (REPORTS / "size.json").exists()

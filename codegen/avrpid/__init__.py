@@ -3,4 +3,4 @@
 __version__ = "0.2.0"
 
 #: Must equal PID_API_VERSION in firmware/include/pid.h; generated headers check it.
-API_VERSION = 2
+API_VERSION = 3

@@ -38,6 +38,13 @@ BYTE_SHIFTS = (0, 8, 16)
 #: bits, and its share of the sum is whole bytes of it.
 WIDE_KERNEL_SHIFTS = (8, 16)
 
+#: A 32-bit integral's shift and the sum's together: the integral's units stay within what int32 holds
+#: of the output range, and the shifts of its manual and retune updates stay defined.
+NARROW_INTEGRAL_SHIFT_MAX = 29
+#: pid_set_params()'s results.
+PID_OK = 0
+PID_ERROR_SCALING = -1
+
 Weight = Literal["zero", "one", "fraction"]
 
 
@@ -46,8 +53,41 @@ def clamp(value: int, low: int, high: int) -> int:
 
 
 @dataclass(frozen=True)
+class Scaling:
+    """How a controller's factors are scaled (pid_scaling_t): the sum is in 2^-sum_shift output counts, the
+    P and D products are shifted down into it, and the integral is integral_shift_down bits finer."""
+
+    sum_shift: int = 7  # F
+    p_shift_down: int = 0
+    d_shift_down: int = 0
+    integral_shift_down: int = 0
+
+    def normalised(self, wide_integral: bool) -> Scaling:
+        """What pid_init() keeps of any four shift bytes: each within its range, and a 32-bit integral's with
+        the sum's at most NARROW_INTEGRAL_SHIFT_MAX."""
+        def within(value: int, high: int) -> int:
+            return clamp(value, 0, high)
+
+        sum_shift = within(self.sum_shift, SUM_SHIFT_MAX)
+        integral_max = INTEGRAL_SHIFT_DOWN_MAX if wide_integral else NARROW_INTEGRAL_SHIFT_MAX - sum_shift
+        return Scaling(sum_shift, within(self.p_shift_down, TERM_SHIFT_MAX), within(self.d_shift_down, TERM_SHIFT_MAX),
+                       within(self.integral_shift_down, integral_max))
+
+    @property
+    def integral_shift(self) -> int:
+        """Fractional bits of the integral: it is in units of 2^-integral_shift output counts."""
+        return self.sum_shift + self.integral_shift_down
+
+
+@dataclass(frozen=True)
 class Layout:
-    """The compile-time shape of the controller: the PID_* feature macros of pid_config.h."""
+    """The compile-time shape of the controller: the PID_* feature macros of pid_config.h.
+
+    With ``fixed_scaling`` the shifts are the layout's own, compiled in (the assembly kernel needs them so,
+    and the C folds them), and a controller's parameters cannot change them; without it, each
+    controller's scaling is run-time data in its parameters (PidParams.scaling), and the shifts here are
+    only its default.
+    """
 
     sum_shift: int = 7  # F
     p_shift_down: int = 0  # bits, 0..TERM_SHIFT_MAX
@@ -63,6 +103,7 @@ class Layout:
     back_calculation: bool = False
     integral_action: bool = True  # False: the I stage is not compiled and i_factor is kept at 0
     derivative_action: bool = True  # False: the D stage is not compiled and d_factor is kept at 0
+    fixed_scaling: bool = True  # False: the scaling is each controller's, in its parameters
 
     def __post_init__(self) -> None:
         if not 0 <= self.sum_shift <= SUM_SHIFT_MAX:
@@ -71,6 +112,8 @@ class Layout:
             raise ValueError(f"p_shift_down and d_shift_down must be 0..{TERM_SHIFT_MAX}")
         if not 0 <= self.integral_shift_down <= INTEGRAL_SHIFT_DOWN_MAX:
             raise ValueError(f"integral_shift_down must be 0..{INTEGRAL_SHIFT_DOWN_MAX}")
+        if not self.wide_integral and self.sum_shift + self.integral_shift_down > NARROW_INTEGRAL_SHIFT_MAX:
+            raise ValueError(f"a 32-bit integral's shift and the sum's add up to at most {NARROW_INTEGRAL_SHIFT_MAX}")
 
     @property
     def integral_shift(self) -> int:
@@ -78,9 +121,13 @@ class Layout:
         return self.sum_shift + self.integral_shift_down
 
     @property
+    def scaling(self) -> Scaling:
+        return Scaling(self.sum_shift, self.p_shift_down, self.d_shift_down, self.integral_shift_down)
+
+    @property
     def runs_assembly_kernel(self) -> bool:
         """Whether AVR cores use pid_step_avr.S for this layout (pid_internal.h decides the same)."""
-        return self.kernel_features and self.kernel_shifts
+        return self.fixed_scaling and self.kernel_features and self.kernel_shifts
 
     @property
     def kernel_shifts(self) -> bool:
@@ -119,6 +166,8 @@ class PidParams:
     d_setpoint_factor: int = 0  # round(c·d_factor), with setpoint_weight_d == "fraction"
     filter_factor: int = 0  # round(65536·T/(T + Td/N)), with derivative_filter
     tracking_factor: int = 0  # round(65536·T/Tt), with back_calculation
+    #: The controller's scaling, where its layout's is not fixed; None stands for the layout's shifts.
+    scaling: Scaling | None = None
 
     def normalised(self) -> PidParams:
         """What pid_init() keeps: factors in range, limits made consistent."""
@@ -135,6 +184,7 @@ class PidParams:
             clamp(self.d_setpoint_factor, 0, FACTOR_MAX),
             clamp(self.filter_factor, 0, UNIT_FRACTION_MAX),
             clamp(self.tracking_factor, 0, UNIT_FRACTION_MAX),
+            self.scaling,
         )
 
 
@@ -151,20 +201,29 @@ class Pid:
     manual_output: int | None = None  # None in automatic mode
     saturation: int = 0  # +1 / −1: the last automatic output was clamped at the upper / lower limit
     retune_from: PidParams | None = None  # the gains before pid_set_params(), until the next step
+    scaling: Scaling = field(default=Scaling(), repr=False)  # the scaling in force
     _thresholds: tuple[int, int] = field(default=(0, 0), repr=False)
 
     def __post_init__(self) -> None:
         self._adopt(self.params)
         self.integral = self._clamp_integral(0)
 
+    def scaling_of(self, params: PidParams) -> Scaling:
+        """The scaling ``params`` run with: the layout's where it is fixed, else theirs, normalised."""
+        layout = self.layout
+        if layout.fixed_scaling or params.scaling is None:
+            return layout.scaling.normalised(layout.wide_integral)
+        return params.scaling.normalised(layout.wide_integral)
+
     def _adopt(self, params: PidParams) -> None:
+        self.scaling = self.scaling_of(params)
         params = params.normalised()
         if not self.layout.integral_action:
             params = replace(params, i_factor=0)
         if not self.layout.derivative_action:
             params = replace(params, d_factor=0, d_setpoint_factor=0)
         self.params = params
-        shift = self.layout.sum_shift
+        shift = self.scaling.sum_shift
         half = (1 << shift) >> 1
         # Totals below the first round under output_min, totals from the second on over output_max.
         self._thresholds = ((self.params.output_min << shift) - half, ((self.params.output_max + 1) << shift) - half)
@@ -172,7 +231,7 @@ class Pid:
     def _clamp_integral(self, value: int) -> int:
         low, high = self.params.integral_min, self.params.integral_max
         if self.layout.wide_integral:
-            low, high = low << self.layout.integral_shift_down, high << self.layout.integral_shift_down
+            low, high = low << self.scaling.integral_shift_down, high << self.scaling.integral_shift_down
         return clamp(value, low, high)
 
     def _sign(self) -> int:
@@ -182,7 +241,7 @@ class Pid:
         weight = self.layout.setpoint_weight_p
         setpoint_factor = {"one": params.p_factor, "zero": 0, "fraction": params.p_setpoint_factor}[weight]
         raw = self._sign() * (setpoint_factor * setpoint - params.p_factor * measurement)
-        return raw >> self.layout.p_shift_down
+        return raw >> self.scaling.p_shift_down
 
     def step(self, setpoint: int, measurement: int) -> int:
         """pid_step(): inputs are int16, the result is within the output limits."""
@@ -197,9 +256,9 @@ class Pid:
                 self.params = new
                 change = (self._proportional(old, setpoint, measurement)
                           - self._proportional(new, setpoint, measurement))
-                self.integral = self._clamp_integral(self.integral + (change << self.layout.integral_shift_down))
+                self.integral = self._clamp_integral(self.integral + (change << self.scaling.integral_shift_down))
                 return output
-        layout, params = self.layout, self.params
+        layout, params, scaling = self.layout, self.params, self.scaling
         if self.last_setpoint is None:
             self.last_setpoint, self.last_measurement = setpoint, measurement
         error = self._sign() * (setpoint - measurement)
@@ -207,7 +266,7 @@ class Pid:
         setpoint_factor = {"one": params.d_factor, "zero": 0, "fraction": params.d_setpoint_factor}[weight]
         derivative = self._sign() * (setpoint_factor * (setpoint - self.last_setpoint)
                                      + params.d_factor * (self.last_measurement - measurement))
-        derivative >>= layout.d_shift_down
+        derivative >>= scaling.d_shift_down
         if layout.derivative_filter:
             # The state keeps 16 more fractional bits than the sum: at small T/(Td/N) a step of the
             # filter moves it by less than one unit of the sum, and would otherwise stall short of the target.
@@ -217,11 +276,11 @@ class Pid:
         proportional_derivative = self._proportional(params, setpoint, measurement) + derivative
         self.last_setpoint, self.last_measurement = setpoint, measurement
 
-        shift = layout.sum_shift
+        shift = scaling.sum_shift
         if self.manual_output is not None:
             # Tracking: the integral that makes the automatic output equal the manual one.
             wanted = (self.manual_output << shift) - proportional_derivative
-            self.integral = self._clamp_integral(wanted << layout.integral_shift_down)
+            self.integral = self._clamp_integral(wanted << scaling.integral_shift_down)
             self.saturation = 0
             return self.manual_output
 
@@ -232,7 +291,7 @@ class Pid:
             integral = self._clamp_integral(self.integral + params.i_factor * error)
         else:
             integral = self.integral
-        total = proportional_derivative + (integral >> layout.integral_shift_down)
+        total = proportional_derivative + (integral >> scaling.integral_shift_down)
         low, high = self._thresholds
         self.saturation = -1 if total < low else 1 if total >= high else 0
         output = clamp((total + ((1 << shift) >> 1)) >> shift, params.output_min, params.output_max)
@@ -240,11 +299,11 @@ class Pid:
             # P + D limited to ±2^30 gives the same output (beyond it the output is the limit anyway)
             # and keeps the excess within int32.
             limited = clamp(proportional_derivative, -DECISIVE_MAGNITUDE, DECISIVE_MAGNITUDE) + (
-                integral >> layout.integral_shift_down)
+                integral >> scaling.integral_shift_down)
             excess = clamp(limited, params.output_min << shift, params.output_max << shift) - limited
             excess = clamp(excess, -DECISIVE_MAGNITUDE, DECISIVE_MAGNITUDE)
             correction = (excess * params.tracking_factor) >> 16
-            integral = self._clamp_integral(integral + (correction << layout.integral_shift_down))
+            integral = self._clamp_integral(integral + (correction << scaling.integral_shift_down))
         self.integral = integral
         return output
 
@@ -257,15 +316,20 @@ class Pid:
     def set_automatic(self) -> None:
         self.manual_output = None
 
-    def set_params(self, params: PidParams) -> None:
+    def set_params(self, params: PidParams) -> int:
         """pid_set_params(): the next step still uses the old gains (within the new limits), and then the
-        integral absorbs the change of the P term at its inputs."""
+        integral absorbs the change of the P term at its inputs. Parameters of another scaling than the one
+        in force (where they carry one) are refused with PID_ERROR_SCALING, and nothing changes."""
+        own = params.scaling.normalised(self.layout.wide_integral) if params.scaling is not None else self.scaling
+        if self.scaling_of(params) != self.scaling or own != self.scaling:
+            return PID_ERROR_SCALING
         if self.retune_from is None:
             self.retune_from = self.params
         self._adopt(params)
         self.integral = self._clamp_integral(self.integral)
         if self.manual_output is not None:
             self.manual_output = clamp(self.manual_output, self.params.output_min, self.params.output_max)
+        return PID_OK
 
 
 def run(layout: Layout, params: PidParams, samples: Iterable[tuple[int, int]]) -> list[int]:

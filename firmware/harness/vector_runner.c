@@ -31,6 +31,8 @@ volatile uint8_t runner_slot;
 volatile uint8_t runner_command;
 volatile uint8_t runner_count;
 pid_params_t runner_params;
+/* What the last pid_set_params() returned. */
+volatile int8_t runner_status;
 int16_t runner_manual_output;
 int32_t runner_integral;
 int64_t runner_wide_integral;
@@ -73,7 +75,7 @@ int main(void)
         } else if (runner_command == RUNNER_RESET_INTEGRATOR) {
             pid_reset_integrator(controller);
         } else if (runner_command == RUNNER_SET_PARAMS) {
-            BY_LAYOUT(pid_set_params, controller, &runner_params);
+            runner_status = BY_LAYOUT(pid_set_params, controller, &runner_params);
         } else if (runner_command == RUNNER_SET_MANUAL) {
             BY_LAYOUT(pid_set_manual, controller, runner_manual_output);
         } else if (runner_command == RUNNER_SET_AUTOMATIC) {

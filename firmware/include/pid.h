@@ -16,8 +16,9 @@
  * directory holding the generated header on the include path.
  *
  * **Several controllers.** pid_config.h describes one or more controllers
- * and up to four layouts (scaling and features); controllers that share a
- * layout share its code. The functions that depend on the layout exist once
+ * and up to four layouts (features, and the scaling where it is fixed:
+ * elsewhere each controller's scaling is in its parameters); controllers
+ * that share a layout share its code. The functions that depend on the layout exist once
  * per layout k as pid_init_l<k>(), pid_step_l<k>(), pid_set_params_l<k>() and
  * pid_set_manual_l<k>(); pid_config.h names them for each controller, e.g.
  * pid_speed_step() with PID_SPEED_PARAMS_INIT, or, for a configuration with
@@ -41,7 +42,7 @@
 #define AVRPID_VERSION (AVRPID_VERSION_MAJOR * 10000L + AVRPID_VERSION_MINOR * 100L + AVRPID_VERSION_PATCH)
 
 /** Version of the API and parameter layout; `pid_config.h` checks it. */
-#define PID_API_VERSION 2
+#define PID_API_VERSION 3
 
 /** AVR221's scaling: factors are gains × 2^7 unless the generator chose otherwise. */
 #define PID_SCALING_SHIFT 7
@@ -57,6 +58,18 @@
  * and integral_max to it. The bound is what lets pid_step() work in int32.
  */
 #define PID_INTEGRAL_LIMIT 0x20000000L
+
+/** The ranges of pid_scaling_t's shifts, which pid_init() keeps them in. */
+#define PID_SUM_SHIFT_MAX 13
+#define PID_TERM_SHIFT_MAX 30
+#define PID_INTEGRAL_SHIFT_DOWN_MAX 32
+/** A 32-bit integral's shift and the sum's together at most. */
+#define PID_NARROW_INTEGRAL_SHIFT_MAX 29
+
+/** What pid_set_params() returns. */
+#define PID_OK 0
+/** The parameters' scaling differs from the one in force: nothing was changed. */
+#define PID_ERROR_SCALING (-1)
 
 /** Values of PID_SETPOINT_WEIGHT_P (b) and PID_SETPOINT_WEIGHT_D (c) in pid_config.h. */
 #define PID_WEIGHT_ZERO 0
@@ -114,9 +127,10 @@
 #else
 #define PID_HAS_WIDE_INTEGRAL 0
 #endif
-/** Bytes of the optional fields of pid_params_t, before the state's own fields (the kernel's offsets). */
+/** Bytes of the optional fields of pid_params_t and its scaling, before the state's own fields (the
+ *  kernel's offsets). */
 #define PID_PARAMS_OPTIONAL_BYTES \
-    (2 * (PID_HAS_P_SETPOINT_FACTOR + PID_HAS_D_SETPOINT_FACTOR + PID_HAS_FILTER + PID_HAS_TRACKING))
+    (2 * (PID_HAS_P_SETPOINT_FACTOR + PID_HAS_D_SETPOINT_FACTOR + PID_HAS_FILTER + PID_HAS_TRACKING) + 4)
 
 /** Bits of pid_state_t::flags. */
 #define PID_FLAG_HAS_LAST 0x01
@@ -137,13 +151,31 @@
 extern "C" {
 #endif
 
+typedef int8_t pid_status_t;
+
+/**
+ * A controller's scaling (see ::pid_params_t): each shift is a bit count. Where the layout's scaling is
+ * fixed (PID_L<k>_FIXED_SCALING 1: the layouts the assembly kernel runs, and those whose features no
+ * other controller of the firmware has with another scaling) it is compiled in: pid_init() does not
+ * read this, and pid_set_params() refuses another.
+ */
+typedef struct {
+    uint8_t sum_shift;           /**< F: the sum of the terms is in 2^-F output counts; 0..PID_SUM_SHIFT_MAX. */
+    uint8_t p_shift_down;        /**< Bits the P product is shifted down into the sum; 0..PID_TERM_SHIFT_MAX. */
+    uint8_t d_shift_down;        /**< Likewise the D product. */
+    uint8_t integral_shift_down; /**< The integral is this many bits finer than the sum: with the sum's at
+                                      most PID_NARROW_INTEGRAL_SHIFT_MAX for a 32-bit integral, at most
+                                      PID_INTEGRAL_SHIFT_DOWN_MAX for a 64-bit one. */
+} pid_scaling_t;
+
 /**
  * Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`.
  *
- * Units (per layout, PID_L<k>_*): the sum of the terms is in 2^-SUM_SHIFT
- * output counts. The P and D products are shifted down by P_SHIFT_DOWN and
- * D_SHIFT_DOWN bits into it; the integral is held in 2^-(SUM_SHIFT +
- * INTEGRAL_SHIFT_DOWN) output counts, so it is in output units whatever the
+ * Units (the scaling: the layout's PID_L<k>_* where it is fixed, else
+ * ::pid_params_t::scaling): the sum of the terms is in 2^-sum_shift output
+ * counts. The P and D products are shifted down by p_shift_down and
+ * d_shift_down bits into it; the integral is held in 2^-(sum_shift +
+ * integral_shift_down) output counts, so it is in output units whatever the
  * gains, and a gain change does not rescale it. With WIDE_INTEGRAL the
  * integral is 64 bits (pid_state_t::wide_integral), and integral_min and
  * integral_max are in the sum's units instead, since its own are too fine
@@ -171,6 +203,7 @@ typedef struct {
 #if PID_HAS_TRACKING
     uint16_t tracking_factor;  /**< 65536·T/Tt, rounded: how much of the saturation excess is fed back. */
 #endif
+    pid_scaling_t scaling;     /**< The factors' scaling, where the layout's is not fixed. */
 } pid_params_t;
 
 typedef struct pid_state pid_state_t;
@@ -187,19 +220,28 @@ typedef int16_t (*pid_special_step_t)(pid_state_t *state, int16_t setpoint, int1
  * pid_step() does not recompute them every sample.
  */
 struct pid_state {
+    /* What every step reads first, so that avr-gcc reaches it within ldd's 63-byte displacement in any
+     * firmware (the kernel's offsets are pid_internal.h's); what only a mode change reads follows. */
     pid_params_t params;       /**< Parameters as normalised by pid_init(). */
-    int32_t integral;          /**< The integral, in 2^-(PID_SUM_SHIFT + PID_INTEGRAL_SHIFT_DOWN) output counts. */
+    int32_t integral;          /**< The integral, in 2^-(sum_shift + integral_shift_down) output counts. */
     int32_t total_below_min;   /**< Sums below this round under output_min. */
     int32_t total_above_max;   /**< Sums at or above this round over output_max. */
     int16_t last_measurement;  /**< y(n−1), valid with PID_FLAG_HAS_LAST. */
-    int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
-    int16_t retune_p_factor;   /**< p_factor before pid_set_params(), while PID_FLAG_RETUNE is set. */
     uint8_t flags;             /**< PID_FLAG_*: history valid, manual mode, last output clamped, ... */
-    pid_special_step_t special_step; /**< What pid_step() hands over to with PID_FLAG_SPECIAL. */
+#if PID_HAS_LAST_SETPOINT
+    int16_t last_setpoint;     /**< r(n−1), for the derivative of c·r; valid with PID_FLAG_HAS_LAST. */
+#endif
+#if PID_HAS_FILTER
+    int32_t derivative;        /**< The filtered D term, in the sum's units ... */
+    uint16_t derivative_fraction; /**< ... plus this many 2^-16 of them. */
+#endif
 #if PID_HAS_WIDE_INTEGRAL
     int64_t wide_integral;     /**< The integral of a layout with PID_L<k>_WIDE_INTEGRAL, for `integral`. */
 #endif
-    int16_t retune_i_factor;   /**< The other factors before pid_set_params(), likewise. */
+    pid_special_step_t special_step; /**< What pid_step() hands over to with PID_FLAG_SPECIAL. */
+    int16_t manual_output;     /**< The output while PID_FLAG_MANUAL is set. */
+    int16_t retune_p_factor;   /**< The factors before pid_set_params(), while PID_FLAG_RETUNE is set. */
+    int16_t retune_i_factor;
     int16_t retune_d_factor;
 #if PID_HAS_P_SETPOINT_FACTOR
     int16_t retune_p_setpoint_factor;
@@ -212,13 +254,6 @@ struct pid_state {
 #endif
 #if PID_HAS_TRACKING
     uint16_t retune_tracking_factor;
-#endif
-#if PID_HAS_LAST_SETPOINT
-    int16_t last_setpoint;     /**< r(n−1), for the derivative of c·r; valid with PID_FLAG_HAS_LAST. */
-#endif
-#if PID_HAS_FILTER
-    int32_t derivative;        /**< The filtered D term, in the sum's units ... */
-    uint16_t derivative_fraction; /**< ... plus this many 2^-16 of them. */
 #endif
 #if PID_HAS_WIDE_INTEGRAL
     int64_t wide_integral_min; /**< The wide integral's limits: integral_min and integral_max (in the sum's units) scaled. */
@@ -235,8 +270,10 @@ struct pid_state {
  * Normalisation makes every representable ::pid_params_t safe: factors are
  * clamped to their ranges (and i_factor, d_factor kept at 0 where the layout
  * compiles out integral or derivative action), the integral limits to ±PID_INTEGRAL_LIMIT with
- * integral_max >= integral_min, and an output_max below output_min is raised
- * to output_min. The generator never emits such values.
+ * integral_max >= integral_min, an output_max below output_min is raised
+ * to output_min, and each shift of the scaling is kept within its range
+ * (a 32-bit integral's lowered until it and the sum's add up to at most
+ * PID_NARROW_INTEGRAL_SHIFT_MAX). The generator never emits such values.
  *
  * @param state  Controller state to initialise; must not be NULL.
  * @param params Parameters to copy; the caller may discard them afterwards.
@@ -249,19 +286,20 @@ struct pid_state {
  * With s = −1 when PID_REVERSE_ACTING, else 1, e = s·(r − y), and the
  * previous inputs r', y' (equal to r, y on the first step, so nothing kicks):
  *
- *     P = floor(s·(Pb·r − P·y) / 2^PID_P_SHIFT_DOWN)            Pb = P·b
- *     D = floor(s·(Dc·(r − r') + D·(y' − y)) / 2^PID_D_SHIFT_DOWN)   Dc = D·c
+ *     P = floor(s·(Pb·r − P·y) / 2^p_shift_down)            Pb = P·b
+ *     D = floor(s·(Dc·(r − r') + D·(y' − y)) / 2^d_shift_down)   Dc = D·c
  *     filtered: d += floor((clamp(D, ±(2^30 − 1))·2^16 − d)·filter_factor / 2^16),
  *               D = floor(d / 2^16)
  *     integral = clamp(integral + i_factor·e, integral_min, integral_max)
  *                unless the last output was clamped at a limit and e pushes further
  *                that way (conditional integration; not with back-calculation)
- *     total  = P + D + floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN)
- *     output = clamp(floor((total + half) / 2^PID_SUM_SHIFT), output_min, output_max)
+ *     total  = P + D + floor(integral / 2^integral_shift_down)
+ *     output = clamp(floor((total + half) / 2^sum_shift), output_min, output_max)
  *
- * half is 2^(PID_SUM_SHIFT−1) (0 when the shift is 0): round half up. With
+ * with the shifts of the scaling in force (see ::pid_params_t). half is
+ * 2^(sum_shift−1) (0 when the shift is 0): round half up. With
  * back-calculation the integral then also moves by floor(x·tracking_factor
- * / 2^16)·2^PID_INTEGRAL_SHIFT_DOWN, where x = clamp(t, output limits in sum
+ * / 2^16)·2^integral_shift_down, where x = clamp(t, output limits in sum
  * units) − t, limited to ±2^30, and t is the total with P + D limited to
  * ±2^30 (which changes no output). In manual mode the output is the manual
  * value and the integral is set to what makes the automatic total equal it.
@@ -290,7 +328,7 @@ struct pid_state {
  */
 
 /**
- * @fn void pid_set_params(pid_state_t *state, const pid_params_t *params)
+ * @fn pid_status_t pid_set_params(pid_state_t *state, const pid_params_t *params)
  * @brief Change the parameters without a jump in the output.
  *
  * The next pid_step() is the one at which the change takes effect: it
@@ -302,8 +340,9 @@ struct pid_state {
  * a new I gain does not rescale it. The derivative history and the mode are
  * kept; in manual mode the tracking integral follows the new parameters at
  * once. Several calls before a step: the old gains are those of the last
- * output. The scaling (the layout) is compile-time: @p params must be for
- * the same controller's layout.
+ * output. The scaling stays: parameters of another scaling return
+ * PID_ERROR_SCALING and change nothing (where the layout's scaling is fixed,
+ * the parameters' scaling field is not read, as in pid_init()).
  *
  * **Scaling and overflow.** The correction is formed like the P term, limited
  * to ±2^30, and the integral clamped to the new limits, so any parameters are
@@ -311,6 +350,7 @@ struct pid_state {
  *
  * @param state  Initialised controller state.
  * @param params New parameters, normalised as by pid_init().
+ * @return PID_OK, or PID_ERROR_SCALING.
  */
 
 /**
@@ -349,7 +389,7 @@ void pid_reset_integrator(pid_state_t *state);
 #define PID_DECLARE_LAYOUT_FUNCTIONS(k)                                                 \
     void pid_init_l##k(pid_state_t *state, const pid_params_t *params);                 \
     int16_t pid_step_l##k(pid_state_t *state, int16_t setpoint, int16_t measurement); \
-    void pid_set_params_l##k(pid_state_t *state, const pid_params_t *params);           \
+    pid_status_t pid_set_params_l##k(pid_state_t *state, const pid_params_t *params);   \
     void pid_set_manual_l##k(pid_state_t *state, int16_t output)
 PID_DECLARE_LAYOUT_FUNCTIONS(0);
 #if PID_LAYOUT_COUNT > 1

@@ -49,6 +49,9 @@
 #if !defined(PID_L0_ANTI_WINDUP)
 #error "pid_config.h does not define PID_L0_ANTI_WINDUP: regenerate it with avrpid gen CONFIG -o pid_config.h"
 #endif
+#if !defined(PID_L0_FIXED_SCALING)
+#error "pid_config.h does not define PID_L0_FIXED_SCALING: regenerate it with avrpid gen CONFIG -o pid_config.h"
+#endif
 
 /* Layout 1 */
 #if PID_LAYOUT_COUNT > 1 && !defined(PID_L1_SUM_SHIFT)
@@ -86,6 +89,9 @@
 #endif
 #if PID_LAYOUT_COUNT > 1 && !defined(PID_L1_ANTI_WINDUP)
 #error "pid_config.h does not define PID_L1_ANTI_WINDUP: regenerate it with avrpid gen CONFIG -o pid_config.h"
+#endif
+#if PID_LAYOUT_COUNT > 1 && !defined(PID_L1_FIXED_SCALING)
+#error "pid_config.h does not define PID_L1_FIXED_SCALING: regenerate it with avrpid gen CONFIG -o pid_config.h"
 #endif
 
 /* Layout 2 */
@@ -125,6 +131,9 @@
 #if PID_LAYOUT_COUNT > 2 && !defined(PID_L2_ANTI_WINDUP)
 #error "pid_config.h does not define PID_L2_ANTI_WINDUP: regenerate it with avrpid gen CONFIG -o pid_config.h"
 #endif
+#if PID_LAYOUT_COUNT > 2 && !defined(PID_L2_FIXED_SCALING)
+#error "pid_config.h does not define PID_L2_FIXED_SCALING: regenerate it with avrpid gen CONFIG -o pid_config.h"
+#endif
 
 /* Layout 3 */
 #if PID_LAYOUT_COUNT > 3 && !defined(PID_L3_SUM_SHIFT)
@@ -162,6 +171,9 @@
 #endif
 #if PID_LAYOUT_COUNT > 3 && !defined(PID_L3_ANTI_WINDUP)
 #error "pid_config.h does not define PID_L3_ANTI_WINDUP: regenerate it with avrpid gen CONFIG -o pid_config.h"
+#endif
+#if PID_LAYOUT_COUNT > 3 && !defined(PID_L3_FIXED_SCALING)
+#error "pid_config.h does not define PID_L3_FIXED_SCALING: regenerate it with avrpid gen CONFIG -o pid_config.h"
 #endif
 
 #endif /* AVRPID_PID_CONFIG_CHECK_H */

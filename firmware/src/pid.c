@@ -53,14 +53,23 @@ static void settle_any_integral(pid_state_t *state, uint8_t options)
     }
 }
 
-/* One copy for pid_init() and pid_set_params(). */
-PID_NOINLINE static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift, uint8_t integral_shift_down,
-                  uint8_t options)
+/*
+ * One copy for pid_init() and pid_set_params(). sum_shift and integral_shift_down are the layout's own
+ * where its scaling is fixed; otherwise the controller's, normalised here, are used.
+ */
+PID_NOINLINE static void adopt(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift,
+                               uint8_t integral_shift_down, uint8_t options)
 {
     pid_params_t *own = &state->params;
-    int32_t half = ((int32_t)1 << sum_shift) >> 1;
+    int32_t half;
 
     *own = *params;
+    if (!has_option(options, PID_OPTION_FIXED_SCALING)) {
+        normalise_scaling(&own->scaling, has_option(options, PID_OPTION_WIDE_INTEGRAL));
+        sum_shift = own->scaling.sum_shift;
+        integral_shift_down = own->scaling.integral_shift_down;
+    }
+    half = ((int32_t)1 << sum_shift) >> 1;
     own->p_factor = factor_in_range(params->p_factor);
     own->i_factor = has_option(options, PID_OPTION_INTEGRAL_ACTION) ? factor_in_range(params->i_factor) : (int16_t)0;
     own->d_factor = has_option(options, PID_OPTION_DERIVATIVE_ACTION) ? factor_in_range(params->d_factor) : (int16_t)0;
@@ -90,9 +99,30 @@ PID_SHARED void init_any_layout(pid_state_t *state, const pid_params_t *params, 
     clear_optional_history(state);
 }
 
-PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *params, uint8_t sum_shift,
-                                  uint8_t integral_shift_down, uint8_t options)
+/*
+ * pid_set_params() of every layout: the layout passes its mode-change step, its own shifts (the scaling in
+ * force where it is fixed) and its options. Parameters whose scaling, normalised, is not the one in force
+ * change nothing.
+ */
+PID_SHARED pid_status_t set_params_any_layout(pid_state_t *state, const pid_params_t *params,
+                                              pid_special_step_t special_step, uint8_t sum_shift,
+                                              uint8_t p_shift_down, uint8_t d_shift_down, uint8_t integral_shift_down,
+                                              uint8_t options)
 {
+    pid_scaling_t wanted = params->scaling;
+
+    normalise_scaling(&wanted, has_option(options, PID_OPTION_WIDE_INTEGRAL));
+    if (!has_option(options, PID_OPTION_FIXED_SCALING)) {
+        sum_shift = state->params.scaling.sum_shift;
+        p_shift_down = state->params.scaling.p_shift_down;
+        d_shift_down = state->params.scaling.d_shift_down;
+        integral_shift_down = state->params.scaling.integral_shift_down;
+    }
+    if (wanted.sum_shift != sum_shift || wanted.p_shift_down != p_shift_down || wanted.d_shift_down != d_shift_down ||
+        wanted.integral_shift_down != integral_shift_down) {
+        return PID_ERROR_SCALING;
+    }
+    state->special_step = special_step;
     /* Several changes before a step: the correction is against the gains that produced the last output. */
     if (!(state->flags & PID_FLAG_RETUNE)) {
         save_gains(state);
@@ -102,6 +132,7 @@ PID_SHARED void set_params_any_layout(pid_state_t *state, const pid_params_t *pa
     settle_any_integral(state, options);
     state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
                                                 state->params.output_max);
+    return PID_OK;
 }
 
 #if PID_ANY_LAYOUT(PID_KERNEL_FEATURES_OF)
@@ -120,15 +151,16 @@ typedef struct {
  * The integral = clamp(base + value·2^shift, its limits), base 0 or (keep) the integral, for |value| <=
  * 2^30 in the sum's units. A 32-bit integral in int32: a shifted value of 2^30 or more outweighs any
  * integral (|limits| <= 2^29), so it goes to the limit by its sign; its shift is at most 29 (the sum's
- * and the integral's together, which pid_config_check.h enforces), so 1 << (30 − shift) is defined. A
- * 64-bit one in int64: |integral| <= 2^61 and the shifted value <= 2^62, below 2^63.
+ * and the integral's together, which the generated header's checks and normalise_scaling() keep so),
+ * so 1 << (30 − shift) is defined. A 64-bit one in int64: |integral| <= 2^61 and the shifted value <=
+ * 2^62, below 2^63.
  */
 PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
 {
     const pid_params_t *params = &state->params;
     int32_t decisive;
 
-    if (has_option(options, PID_OPTION_WIDE_INTEGRAL)) {
+    if (has_kernel_option(options, PID_OPTION_WIDE_INTEGRAL)) {
         settle_wide_integral(state, (keep ? wide_integral_of(state) : 0) + scale_up(value, shift));
         return;
     }
@@ -147,8 +179,8 @@ PID_NOINLINE static int32_t proportional_of(int16_t p_factor, pid_difference_t e
                                             uint8_t shift_down, uint8_t options)
 {
     return kernel_proportional(p_factor, error, measurement, shift_down,
-                               has_option(options, PID_OPTION_P_ON_MEASUREMENT),
-                               has_option(options, PID_OPTION_REVERSE_ACTING));
+                               has_kernel_option(options, PID_OPTION_P_ON_MEASUREMENT),
+                               has_kernel_option(options, PID_OPTION_REVERSE_ACTING));
 }
 
 /*
@@ -162,7 +194,12 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
 {
     const pid_params_t *params = &state->params;
     uint8_t options = layout->options;
-    uint8_t reverse = has_option(options, PID_OPTION_REVERSE_ACTING);
+    uint8_t fixed = has_kernel_option(options, PID_OPTION_FIXED_SCALING);
+    uint8_t sum_shift = fixed ? layout->sum_shift : params->scaling.sum_shift;
+    uint8_t p_shift_down = fixed ? layout->p_shift_down : params->scaling.p_shift_down;
+    uint8_t d_shift_down = fixed ? layout->d_shift_down : params->scaling.d_shift_down;
+    uint8_t integral_shift_down = fixed ? layout->integral_shift_down : params->scaling.integral_shift_down;
+    uint8_t reverse = has_kernel_option(options, PID_OPTION_REVERSE_ACTING);
     uint8_t manual = (uint8_t)(state->flags & PID_FLAG_MANUAL);
     pid_difference_t error = directed_difference(setpoint, measurement, reverse);
     int16_t output;
@@ -173,9 +210,9 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
     if (manual) {
         /* Tracking: the integral that makes the automatic output equal the manual one, from P + D. It
          * follows the parameters in force, so a pending change has nothing left to take over. */
-        other = kernel_derivative(state, measurement, layout->d_shift_down, reverse,
-                                  has_option(options, PID_OPTION_DERIVATIVE_ACTION));
-        proportional = proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+        other = kernel_derivative(state, measurement, d_shift_down, reverse,
+                                  has_kernel_option(options, PID_OPTION_DERIVATIVE_ACTION));
+        proportional = proportional_of(params->p_factor, error, measurement, p_shift_down, options);
         state->last_measurement = measurement;
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
         output = state->manual_output;
@@ -185,9 +222,9 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
         swap_gains(state);
         output = layout->step(state, setpoint, measurement);
         swap_gains(state);
-        proportional = proportional_of(state->retune_p_factor, error, measurement, layout->p_shift_down, options);
+        proportional = proportional_of(state->retune_p_factor, error, measurement, p_shift_down, options);
         /* |P| < 2^31, so negating it is exact. */
-        other = -proportional_of(params->p_factor, error, measurement, layout->p_shift_down, options);
+        other = -proportional_of(params->p_factor, error, measurement, p_shift_down, options);
     } else {
         state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
         return layout->step(state, setpoint, measurement);
@@ -196,11 +233,11 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
     if (manual) {
         /* The integral to track it is manual_output·2^sum_shift − (P + D): |manual_output|·2^sum_shift <=
          * 2^28, so the difference is below 2^31. */
-        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << layout->sum_shift) - addition;
+        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << sum_shift) - addition;
 
         addition = clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE);
     }
-    add_to_any_integral(state, (uint8_t)!manual, addition, layout->integral_shift_down, options);
+    add_to_any_integral(state, (uint8_t)!manual, addition, integral_shift_down, options);
     return output;
 }
 #endif

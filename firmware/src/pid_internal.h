@@ -34,6 +34,20 @@
 #define PID_SETPOINT_WEIGHT_D PID_LAYOUT_VALUE(SETPOINT_WEIGHT_D)
 #define PID_DERIVATIVE_FILTER PID_LAYOUT_VALUE(DERIVATIVE_FILTER)
 #define PID_ANTI_WINDUP PID_LAYOUT_VALUE(ANTI_WINDUP)
+#define PID_FIXED_SCALING PID_LAYOUT_VALUE(FIXED_SCALING)
+
+/*
+ * The shifts in force for the layout being compiled, given the state's parameters: the layout's own
+ * where its scaling is fixed, constants that fold as if there were nothing else, and otherwise the
+ * controller's, which pid_init() has normalised into their ranges.
+ */
+#define PID_SUM_SHIFT_IN(params) ((uint8_t)(PID_FIXED_SCALING ? PID_SUM_SHIFT : (params)->scaling.sum_shift))
+#define PID_P_SHIFT_IN(params) ((uint8_t)(PID_FIXED_SCALING ? PID_P_SHIFT_DOWN : (params)->scaling.p_shift_down))
+#define PID_D_SHIFT_IN(params) ((uint8_t)(PID_FIXED_SCALING ? PID_D_SHIFT_DOWN : (params)->scaling.d_shift_down))
+#define PID_INTEGRAL_SHIFT_IN(params) \
+    ((uint8_t)(PID_FIXED_SCALING ? PID_INTEGRAL_SHIFT_DOWN : (params)->scaling.integral_shift_down))
+/* The rounding half of the sum: 2^(F − 1), or 0 where F is 0. */
+#define PID_HALF_STEP_IN(params) (((int32_t)1 << PID_SUM_SHIFT_IN(params)) >> 1)
 
 /*
  * 1 when the layout has the features the kernel implements: setpoint weight b of 0 or 1, c = 0, no
@@ -57,8 +71,8 @@
     (PID_WIDE_INTEGRAL ? (PID_INTEGRAL_ACTION && PID_WIDE_KERNEL_SHIFT(PID_INTEGRAL_SHIFT_DOWN)) \
                        : PID_BYTE_SHIFT(PID_INTEGRAL_SHIFT_DOWN))
 /*
- * 1 when pid_step_avr.S implements the layout: the kernel's features, terms shifted by whole bytes,
- * and an integral of 32 bits, or of 48 within the 64-bit field, shifted by whole bytes. AVR cores
+ * 1 when pid_step_avr.S implements the layout: a fixed scaling, the kernel's features, terms shifted by
+ * whole bytes, and an integral of 32 bits, or of 48 within the 64-bit field, shifted by whole bytes. AVR cores
  * then run the assembly kernel (unless PID_PORTABLE_C is defined): with MUL its products are hardware
  * multiplies, without it (ATtiny85) shift-and-add. The other layouts run their C, as do the reduced
  * AVRtiny cores and the old ones without MOVW, whose register set and instructions the kernel does
@@ -69,8 +83,8 @@
 #else
 #define PID_ASSEMBLY_CORE 0
 #endif
-#define PID_ASSEMBLY_STEP                                                                \
-    (PID_ASSEMBLY_CORE && PID_KERNEL_FEATURES && PID_BYTE_SHIFT(PID_P_SHIFT_DOWN) &&    \
+#define PID_ASSEMBLY_STEP                                                                          \
+    (PID_ASSEMBLY_CORE && PID_FIXED_SCALING && PID_KERNEL_FEATURES && PID_BYTE_SHIFT(PID_P_SHIFT_DOWN) && \
      PID_BYTE_SHIFT(PID_D_SHIFT_DOWN) && PID_KERNEL_HANDLES_INTEGRAL)
 
 /* The functions of the layout being compiled (pid_config.h may name the one layout's plainly). */
@@ -94,11 +108,13 @@
 #define PID_OFFSET_INTEGRAL_MAX 14
 #define PID_OFFSET_INTEGRAL (18 + PID_PARAMS_OPTIONAL_BYTES)
 #define PID_OFFSET_LAST_MEASUREMENT (30 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_MANUAL_OUTPUT (32 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_RETUNE_P_FACTOR (34 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_FLAGS (36 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_SPECIAL_STEP (37 + PID_PARAMS_OPTIONAL_BYTES)
-#define PID_OFFSET_WIDE_INTEGRAL (39 + PID_PARAMS_OPTIONAL_BYTES)
+#define PID_OFFSET_FLAGS (32 + PID_PARAMS_OPTIONAL_BYTES)
+/* The per-step fields of the features only other layouts may have: r(n−1) and the filter's state. */
+#define PID_STATE_OPTIONAL_BYTES (2 * PID_HAS_LAST_SETPOINT + 6 * PID_HAS_FILTER)
+#define PID_OFFSET_WIDE_INTEGRAL (33 + PID_PARAMS_OPTIONAL_BYTES + PID_STATE_OPTIONAL_BYTES)
+/* With every optional field, special_step ends at byte 62: the last ldd displacement the kernel can use.
+ * A field added before it must come with a kernel that reaches it otherwise; the assembler says so. */
+#define PID_OFFSET_SPECIAL_STEP (PID_OFFSET_WIDE_INTEGRAL + 8 * PID_HAS_WIDE_INTEGRAL)
 
 #ifndef __ASSEMBLER__
 
@@ -117,8 +133,6 @@ PID_REQUIRE_OFFSET(pid_params_t, integral_min, PID_OFFSET_INTEGRAL_MIN);
 PID_REQUIRE_OFFSET(pid_params_t, integral_max, PID_OFFSET_INTEGRAL_MAX);
 PID_REQUIRE_OFFSET(pid_state_t, integral, PID_OFFSET_INTEGRAL);
 PID_REQUIRE_OFFSET(pid_state_t, last_measurement, PID_OFFSET_LAST_MEASUREMENT);
-PID_REQUIRE_OFFSET(pid_state_t, manual_output, PID_OFFSET_MANUAL_OUTPUT);
-PID_REQUIRE_OFFSET(pid_state_t, retune_p_factor, PID_OFFSET_RETUNE_P_FACTOR);
 PID_REQUIRE_OFFSET(pid_state_t, flags, PID_OFFSET_FLAGS);
 PID_REQUIRE_OFFSET(pid_state_t, special_step, PID_OFFSET_SPECIAL_STEP);
 #if PID_HAS_WIDE_INTEGRAL
@@ -132,8 +146,10 @@ PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
 #define PID_OPTION_WIDE_INTEGRAL 0x04u
 #define PID_OPTION_REVERSE_ACTING 0x08u
 #define PID_OPTION_P_ON_MEASUREMENT 0x10u
+#define PID_OPTION_FIXED_SCALING 0x20u
 #define PID_OPTIONS_OF(k)                                                                                  \
-    ((PID_L##k##_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                                     \
+    ((PID_L##k##_FIXED_SCALING ? PID_OPTION_FIXED_SCALING : 0u) |                                         \
+     (PID_L##k##_INTEGRAL_ACTION ? PID_OPTION_INTEGRAL_ACTION : 0u) |                                     \
      (PID_L##k##_DERIVATIVE_ACTION ? PID_OPTION_DERIVATIVE_ACTION : 0u) |                                 \
      (PID_L##k##_WIDE_INTEGRAL ? PID_OPTION_WIDE_INTEGRAL : 0u) |                                         \
      (PID_L##k##_REVERSE_ACTING ? PID_OPTION_REVERSE_ACTING : 0u) |                                       \
@@ -156,9 +172,27 @@ PID_REQUIRE_OFFSET(pid_state_t, wide_integral, PID_OFFSET_WIDE_INTEGRAL);
 #define PID_EVERY_OPTION (PID_OPTIONS_OF(0) & PID_OPTIONS_OF(1) & PID_OPTIONS_OF(2) & PID_OPTIONS_OF(3))
 #endif
 
+/* The same among the layouts with the kernel's features only, for the code that only they share. */
+#define PID_KERNEL_OPTIONS_OF(k) (PID_KERNEL_FEATURES_OF(k) ? PID_OPTIONS_OF(k) : 0u)
+#define PID_KERNEL_MASK_OF(k) (PID_KERNEL_FEATURES_OF(k) ? PID_OPTIONS_OF(k) : 0xFFu)
+#if PID_LAYOUT_COUNT == 1
+#define PID_KERNEL_SOME_OPTIONS PID_KERNEL_OPTIONS_OF(0)
+#define PID_KERNEL_EVERY_OPTION PID_KERNEL_MASK_OF(0)
+#elif PID_LAYOUT_COUNT == 2
+#define PID_KERNEL_SOME_OPTIONS (PID_KERNEL_OPTIONS_OF(0) | PID_KERNEL_OPTIONS_OF(1))
+#define PID_KERNEL_EVERY_OPTION (PID_KERNEL_MASK_OF(0) & PID_KERNEL_MASK_OF(1))
+#elif PID_LAYOUT_COUNT == 3
+#define PID_KERNEL_SOME_OPTIONS (PID_KERNEL_OPTIONS_OF(0) | PID_KERNEL_OPTIONS_OF(1) | PID_KERNEL_OPTIONS_OF(2))
+#define PID_KERNEL_EVERY_OPTION (PID_KERNEL_MASK_OF(0) & PID_KERNEL_MASK_OF(1) & PID_KERNEL_MASK_OF(2))
+#else
+#define PID_KERNEL_SOME_OPTIONS \
+    (PID_KERNEL_OPTIONS_OF(0) | PID_KERNEL_OPTIONS_OF(1) | PID_KERNEL_OPTIONS_OF(2) | PID_KERNEL_OPTIONS_OF(3))
+#define PID_KERNEL_EVERY_OPTION \
+    (PID_KERNEL_MASK_OF(0) & PID_KERNEL_MASK_OF(1) & PID_KERNEL_MASK_OF(2) & PID_KERNEL_MASK_OF(3))
+#endif
+
 /* Per layout: s·value, with s = −1 for reverse action. */
 #define PID_DIRECTION(value) (PID_REVERSE_ACTING ? -(value) : (value))
-#define PID_HALF_STEP (((int32_t)1 << PID_SUM_SHIFT) >> 1)
 /* 2^30: a P + D or an increment this large outweighs any integral (|integral| <= 2^29). */
 #define PID_DECISIVE (PID_INTEGRAL_LIMIT * 2)
 
@@ -246,9 +280,42 @@ PID_INLINE uint8_t has_option(uint8_t options, uint8_t option)
     return (uint8_t)((options & option) != 0);
 }
 
+/* has_option() among the layouts with the kernel's features, for the mode-change step only they share. */
+PID_INLINE uint8_t has_kernel_option(uint8_t options, uint8_t option)
+{
+    if (!(PID_KERNEL_SOME_OPTIONS & option)) {
+        return 0;
+    }
+    if (PID_KERNEL_EVERY_OPTION & option) {
+        return 1;
+    }
+    return (uint8_t)((options & option) != 0);
+}
+
 PID_INLINE int16_t factor_in_range(int16_t factor)
 {
     return (factor < 0) ? (int16_t)0 : factor;
+}
+
+/* A controller's scaling with each shift in its range (pid.h's pid_scaling_t), as the model normalises it. */
+PID_INLINE void normalise_scaling(pid_scaling_t *scaling, uint8_t wide_integral)
+{
+    uint8_t integral_max;
+
+    if (scaling->sum_shift > PID_SUM_SHIFT_MAX) {
+        scaling->sum_shift = PID_SUM_SHIFT_MAX;
+    }
+    if (scaling->p_shift_down > PID_TERM_SHIFT_MAX) {
+        scaling->p_shift_down = PID_TERM_SHIFT_MAX;
+    }
+    if (scaling->d_shift_down > PID_TERM_SHIFT_MAX) {
+        scaling->d_shift_down = PID_TERM_SHIFT_MAX;
+    }
+    integral_max = wide_integral ? (uint8_t)PID_INTEGRAL_SHIFT_DOWN_MAX
+                                 : (uint8_t)(PID_NARROW_INTEGRAL_SHIFT_MAX - scaling->sum_shift);
+    if (scaling->integral_shift_down > integral_max) {
+        scaling->integral_shift_down = integral_max;
+    }
 }
 
 PID_INLINE int32_t clamp_integral(const pid_state_t *state, int32_t value)

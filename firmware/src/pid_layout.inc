@@ -27,10 +27,11 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
 /* The two calls that make pid_step() hand over to the mode-change step: each names it, pid_step() does not. */
 int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement);
 
-void pid_set_params(pid_state_t *state, const pid_params_t *params)
+pid_status_t pid_set_params(pid_state_t *state, const pid_params_t *params)
 {
-    state->special_step = pid_step_special;
-    set_params_any_layout(state, params, PID_SUM_SHIFT, PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
+    /* The layout's own shifts are compared with the parameters' where they are fixed, unused elsewhere. */
+    return set_params_any_layout(state, params, pid_step_special, PID_SUM_SHIFT, PID_P_SHIFT_DOWN, PID_D_SHIFT_DOWN,
+                                 PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS);
 }
 
 void pid_set_manual(pid_state_t *state, int16_t output)

@@ -17,16 +17,17 @@
 static void add_scaled(pid_state_t *state, int32_t value)
 {
 #if PID_WIDE_INTEGRAL
-    settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_DOWN));
+    settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_IN(&state->params)));
 #else
-    const int32_t decisive = (int32_t)1 << (30 - PID_INTEGRAL_SHIFT_DOWN);
+    const uint8_t shift = PID_INTEGRAL_SHIFT_IN(&state->params);
+    const int32_t decisive = (int32_t)1 << (30 - shift);
 
     if (value >= decisive) {
         state->integral = state->params.integral_max;
     } else if (value <= -decisive) {
         state->integral = state->params.integral_min;
     } else {
-        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << PID_INTEGRAL_SHIFT_DOWN));
+        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << shift));
     }
 #endif
 }
@@ -42,10 +43,11 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
     if (state->flags & PID_FLAG_MANUAL) {
         /* Tracking: the integral that makes the automatic output equal the manual one. It follows the
          * parameters in force, so a pending change has nothing left to take over. */
-        int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT) -
+        int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT_IN(&state->params)) -
                          proportional_derivative(state, setpoint, measurement);
 
-        settle_integral(state, scale_up(clamp_int64(wanted, -PID_DECISIVE, PID_DECISIVE), PID_INTEGRAL_SHIFT_DOWN));
+        settle_integral(state, scale_up(clamp_int64(wanted, -PID_DECISIVE, PID_DECISIVE),
+                                        PID_INTEGRAL_SHIFT_IN(&state->params)));
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
         return state->manual_output;
     }

@@ -62,10 +62,10 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
      * and the clamped integral goes straight into the total.
      */
     error = directed_difference(setpoint, measurement, PID_REVERSE_ACTING);
-    sum = kernel_derivative(state, measurement, PID_D_SHIFT_DOWN, PID_REVERSE_ACTING, PID_DERIVATIVE_ACTION);
+    sum = kernel_derivative(state, measurement, PID_D_SHIFT_IN(params), PID_REVERSE_ACTING, PID_DERIVATIVE_ACTION);
     state->last_measurement = measurement;
     /* P + D limited to ±2^30 leaves the output as it is: beyond that it is the limit by sign anyway. */
-    sum = limited_sum(kernel_proportional(params->p_factor, error, measurement, PID_P_SHIFT_DOWN,
+    sum = limited_sum(kernel_proportional(params->p_factor, error, measurement, PID_P_SHIFT_IN(params),
                                           PID_SETPOINT_WEIGHT_P == PID_WEIGHT_ZERO, PID_REVERSE_ACTING),
                       sum);
     /* The flags and the integral are read again here rather than kept in saved registers. */
@@ -76,16 +76,16 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
         state->integral = integral;
     }
     PID_COMPILER_BARRIER();
-    sum += integral >> PID_INTEGRAL_SHIFT_DOWN;
+    sum += integral >> PID_INTEGRAL_SHIFT_IN(params);
     /* The flags note a clamped output for the next step's conditional integration. */
-#if PID_SUM_SHIFT == 7
+#if PID_FIXED_SCALING && PID_SUM_SHIFT == 7
     {
         /*
          * As the kernel does it: with the rounding half and 2^22 added, q + 2^15 is bits 7..22 of
          * the sum, and q fits int16 exactly when that sum lies in [0, 2^23); then two 16-bit
          * compares with the limits decide. |sum| <= 1.5·2^30, so nothing overflows.
          */
-        uint32_t offset = (uint32_t)sum + (((uint32_t)1 << 22) + PID_HALF_STEP);
+        uint32_t offset = (uint32_t)sum + (((uint32_t)1 << 22) + (uint32_t)PID_HALF_STEP_IN(params));
         int16_t output;
 
         if ((int32_t)offset < 0) {
@@ -113,7 +113,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
         goto above_max;
     }
     state->flags = PID_FLAG_HAS_LAST;
-    return (int16_t)((sum + PID_HALF_STEP) >> PID_SUM_SHIFT);
+    return (int16_t)((sum + PID_HALF_STEP_IN(params)) >> PID_SUM_SHIFT_IN(params));
 #endif
 below_min:
     state->flags = PID_FLAG_HAS_LAST | PID_FLAG_BELOW_MIN;

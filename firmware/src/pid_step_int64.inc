@@ -27,8 +27,9 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     {
         /* The output limits in the sum's units, min·2^F and max·2^F (the thresholds without their
          * rounding), are below 2^28, so |excess| < 2^31. */
-        int32_t excess = clamp_int32(total, state->total_below_min + PID_HALF_STEP,
-                                     state->total_above_max + PID_HALF_STEP - ((int32_t)1 << PID_SUM_SHIFT)) - total;
+        int32_t excess = clamp_int32(total, state->total_below_min + PID_HALF_STEP_IN(params),
+                                     state->total_above_max + PID_HALF_STEP_IN(params) -
+                                         ((int32_t)1 << PID_SUM_SHIFT_IN(params))) - total;
         int32_t correction = scale_by_fraction(clamp_int32(excess, -PID_DECISIVE, PID_DECISIVE),
                                                params->tracking_factor);
 
@@ -44,7 +45,7 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
         return params->output_max;
     }
     state->flags = PID_FLAG_HAS_LAST;
-    return (int16_t)((total + PID_HALF_STEP) >> PID_SUM_SHIFT);
+    return (int16_t)((total + PID_HALF_STEP_IN(params)) >> PID_SUM_SHIFT_IN(params));
 }
 
 #endif /* !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

@@ -28,7 +28,7 @@ static int64_t proportional_term(const pid_params_t *params, int16_t setpoint, i
         raw = -(int64_t)multiply_factor(params->p_factor, measurement);
     }
 #endif
-    return PID_DIRECTION(raw) >> PID_P_SHIFT_DOWN;
+    return PID_DIRECTION(raw) >> PID_P_SHIFT_IN(params);
 }
 
 /* P + D of the model, exactly, in int64; updates the filter and the input history. */
@@ -52,7 +52,7 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
 #elif PID_SETPOINT_WEIGHT_D == PID_WEIGHT_FRACTION
         derivative += multiply_factor(params->d_setpoint_factor, (int32_t)setpoint - state->last_setpoint);
 #endif
-        derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_DOWN;
+        derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_IN(params);
     }
 #if PID_DERIVATIVE_FILTER
     {
@@ -99,9 +99,9 @@ PID_INLINE void integrate_increment(pid_state_t *state, int32_t increment)
 PID_INLINE int32_t integral_in_sum(const pid_state_t *state)
 {
 #if PID_WIDE_INTEGRAL
-    return (int32_t)(state->wide_integral >> PID_INTEGRAL_SHIFT_DOWN);
+    return (int32_t)(state->wide_integral >> PID_INTEGRAL_SHIFT_IN(&state->params));
 #else
-    return state->integral >> PID_INTEGRAL_SHIFT_DOWN;
+    return state->integral >> PID_INTEGRAL_SHIFT_IN(&state->params);
 #endif
 }
 

@@ -12,8 +12,8 @@
 
 #if !defined(PID_API_VERSION)
 #error "include pid.h, not pid_config.h: pid.h includes this file and defines what it needs"
-#elif PID_API_VERSION != 2
-#error "pid_config.h was generated for avrpid API 2 but pid.h has another version. Regenerate with: avrpid gen firmware/config/default.toml -o pid_config.h"
+#elif PID_API_VERSION != 3
+#error "pid_config.h was generated for avrpid API 3 but pid.h has another version. Regenerate with: avrpid gen firmware/config/default.toml -o pid_config.h"
 #endif
 
 /* Layout 0: scaling and structure */
@@ -29,6 +29,7 @@
 #define PID_L0_SETPOINT_WEIGHT_D   PID_WEIGHT_ZERO       /* c = 0, derivative on measurement */
 #define PID_L0_DERIVATIVE_FILTER   0                     /* off */
 #define PID_L0_ANTI_WINDUP         PID_ANTI_WINDUP_CLAMP /* conditional integration, integral within its limits */
+#define PID_L0_FIXED_SCALING       1                     /* the shifts above are compiled in */
 
 /* Layouts: controllers with the same layout share its code */
 #define PID_LAYOUT_COUNT           1                     /* layouts above */
@@ -44,10 +45,11 @@
 #define PID_OUTPUT_MAX             1023                  /* highest controller output */
 #define PID_INTEGRAL_MIN           0L                    /* integral >= 0 output counts */
 #define PID_INTEGRAL_MAX           33521664L             /* integral <= 1023 output counts */
+#define PID_SCALING_INIT           { 7, 0, 0, 8 }        /* sum, P, D and integral shifts: sum in 1/128, integral in 1/32768 output counts */
 #define PID_MAX_SUM_ERROR          2557L                 /* AVR221 maxSumError: integral limit / I factor */
 
 /* Controller: `pid_params_t params = PID_PARAMS_INIT;`, then the functions below. */
-#define PID_PARAMS_INIT { PID_P_FACTOR, PID_I_FACTOR, PID_D_FACTOR, PID_OUTPUT_MIN, PID_OUTPUT_MAX, PID_INTEGRAL_MIN, PID_INTEGRAL_MAX }
+#define PID_PARAMS_INIT { PID_P_FACTOR, PID_I_FACTOR, PID_D_FACTOR, PID_OUTPUT_MIN, PID_OUTPUT_MAX, PID_INTEGRAL_MIN, PID_INTEGRAL_MAX, PID_SCALING_INIT }
 #define pid_init pid_init_l0
 #define pid_step pid_step_l0
 #define pid_set_params pid_set_params_l0

@@ -84,7 +84,7 @@ class Derived:
         low, high = self.integral_range
         return PidParams(self._value("P"), self._value("I"), self._value("D"), self.config.output_min,
                          self.config.output_max, low, high, self._value("Pb"), self._value("Dc"),
-                         self._value("filter"), self._value("tracking"))
+                         self._value("filter"), self._value("tracking"), self.layout.scaling)
 
     @property
     def max_sum_error(self) -> int:
@@ -319,6 +319,9 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     integral_limits = _integral_limits(config)
     scaling = choose_scaling(config, integral_limits, kernel_only, min_bits, shared)
     layout = replace(scaling.layout, **_structure(config))
+    # The scaling is compiled in where the assembly kernel runs it; elsewhere it is run-time data unless
+    # fix_lone_scalings finds no other controller of these features to share a layout with.
+    layout = replace(layout, fixed_scaling=layout.kernel_features and layout.kernel_shifts)
     p, i, d = scaling.factors
     extra, warnings = _structure_factors(config, p, d)
     coarse = [
@@ -353,4 +356,21 @@ def derive_all(configs: Sequence[Config], allow_coarse: bool = False) -> list[De
         if prefix:
             item = replace(item, warnings=tuple(f"{prefix}.{warning}" for warning in item.warnings))
         derived.append(item)
-    return derived
+    return fix_lone_scalings(derived)
+
+
+def _features(layout: Layout) -> Layout:
+    return replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
+
+
+def fix_lone_scalings(derived: Sequence[Derived]) -> list[Derived]:
+    """The controllers whose features no other controller shares with another scaling get their scaling
+    compiled in, so that the C folds its shifts as the assembly kernel's layouts do; the others keep it
+    as run-time data, and share one layout per feature set."""
+    scalings: dict[Layout, set[tuple[int, ...]]] = {}
+    for item in derived:
+        layout = item.layout
+        scalings.setdefault(_features(layout), set()).add(
+            (layout.sum_shift, layout.p_shift_down, layout.d_shift_down, layout.integral_shift_down))
+    return [replace(item, layout=replace(item.layout, fixed_scaling=True))
+            if len(scalings[_features(item.layout)]) == 1 else item for item in derived]

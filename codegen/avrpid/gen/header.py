@@ -11,7 +11,7 @@ import os
 import re
 import tempfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jinja2
@@ -20,7 +20,7 @@ from avrpid import API_VERSION, __version__
 from avrpid.gen import macros
 from avrpid.gen.config import ConfigError
 from avrpid.gen.factors import Derived, Factor
-from avrpid.model import INTEGRAL_SHIFT_DOWN_MAX, SUM_SHIFT_MAX, TERM_SHIFT_MAX, Layout
+from avrpid.model import INTEGRAL_SHIFT_DOWN_MAX, SUM_SHIFT_MAX, TERM_SHIFT_MAX, Layout, Scaling
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,8 @@ _LAYOUT_COMMENTS: dict[str, Callable[[Layout], str]] = {
     "PID_DERIVATIVE_FILTER": lambda layout: "first-order filter, Td/N" if layout.derivative_filter else "off",
     "PID_ANTI_WINDUP": lambda layout: "back-calculation" if layout.back_calculation
                                       else "conditional integration, integral within its limits",
+    "PID_FIXED_SCALING": lambda layout: "the shifts above are compiled in" if layout.fixed_scaling
+                                        else "each controller's scaling is in its parameters",
 }
 
 
@@ -107,17 +109,66 @@ class Controller:
         return f"Controller {self.name}" if self.name else "Controller"
 
 
+def run_time_layout(layout: Layout) -> Layout:
+    """``layout`` with its scaling each controller's: its shifts are then only the default of its first
+    controller (what a parameter set without a scaling of its own gets)."""
+    return replace(layout, fixed_scaling=False)
+
+
+def _features(layout: Layout) -> Layout:
+    """What layouts without a fixed scaling share when their features are the same."""
+    return replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
+
+
 def controllers_of(derived: Sequence[Derived]) -> tuple[list[Layout], list[Controller]]:
-    """The distinct layouts in order of first use, and each controller with its layout's index."""
-    layouts: list[Layout] = []
-    for item in derived:
-        if item.layout not in layouts:
-            layouts.append(item.layout)
+    """The distinct layouts in order of first use, and each controller with its layout's index.
+
+    A controller whose layout has its scaling fixed (the generator fixes it where the assembly kernel runs
+    it, and where no other controller has the same features with another scaling) keeps it; the others'
+    scaling is run-time data, so controllers with the same features share one layout whatever their
+    gains. Where the fixed scalings would need more layouts than a header holds, the later controllers of
+    a feature set share its run-time layout instead.
+    """
+    def assign(fixed_limit: int) -> tuple[list[Layout], list[int]]:
+        layouts: list[Layout] = []
+        indices: list[int] = []
+        for item in derived:
+            layout = item.layout
+            fixed = [known for known in layouts if known.fixed_scaling]
+            if layout.fixed_scaling and (layout in fixed or len(fixed) < fixed_limit):
+                if layout not in layouts:
+                    layouts.append(layout)
+                indices.append(layouts.index(layout))
+                continue
+            shared = next((index for index, known in enumerate(layouts)
+                           if not known.fixed_scaling and _features(known) == _features(layout)), None)
+            if shared is None:
+                layouts.append(run_time_layout(layout))
+                shared = len(layouts) - 1
+            indices.append(shared)
+        return layouts, indices
+
+    fixed_limit = MAX_LAYOUTS
+    layouts, indices = assign(fixed_limit)
+    while len(layouts) > MAX_LAYOUTS and fixed_limit > 0:
+        fixed_limit -= 1
+        layouts, indices = assign(fixed_limit)
     if len(layouts) > MAX_LAYOUTS:
-        raise ConfigError("controller", f"the controllers need {len(layouts)} different layouts (scaling and "
-                          f"features) and one header holds at most {MAX_LAYOUTS}; give controllers the same "
-                          "features, or split them over two headers built into different firmwares")
-    return layouts, [Controller(item, layouts.index(item.layout)) for item in derived]
+        raise ConfigError("controller", f"the controllers need {len(layouts)} different layouts (features) and "
+                          f"one header holds at most {MAX_LAYOUTS}; give controllers the same features, or split "
+                          "them over two headers built into different firmwares")
+    return layouts, [Controller(item, index) for item, index in zip(derived, indices)]
+
+
+#: The layout macros that give its scaling: where it is not fixed, the first controller's default.
+_SCALING_MACROS = ("PID_SUM_SHIFT", "PID_P_SHIFT_DOWN", "PID_D_SHIFT_DOWN", "PID_INTEGRAL_SHIFT_DOWN")
+
+
+def _layout_comment(macro: macros.LayoutMacro, layout: Layout) -> str:
+    comment = _LAYOUT_COMMENTS[macro.name](layout)
+    if macro.name in _SCALING_MACROS and not layout.fixed_scaling:
+        return f"{comment}: the first controller's; each has its own in its parameters"
+    return comment
 
 
 def _layout_sections(layouts: list[Layout], controllers: list[Controller]) -> list[tuple[str, list[Macro]]]:
@@ -125,8 +176,8 @@ def _layout_sections(layouts: list[Layout], controllers: list[Controller]) -> li
     for index, layout in enumerate(layouts):
         users = [controller.name for controller in controllers if controller.layout_index == index]
         title = f"Layout {index}: scaling and structure" + (f", used by {', '.join(users)}" if any(users) else "")
-        sections.append((title, [Macro(macro.name_for(index), macro.token(layout),
-                                       _LAYOUT_COMMENTS[macro.name](layout)) for macro in macros.LAYOUT_MACROS]))
+        sections.append((title, [Macro(macro.name_for(index), macro.token(layout), _layout_comment(macro, layout))
+                                 for macro in macros.LAYOUT_MACROS]))
     sections.append(("Layouts: controllers with the same layout share its code", [
         Macro("PID_LAYOUT_COUNT", str(len(layouts)), "layouts above"),
         Macro("PID_CONTROLLER_COUNT", str(len(controllers)), "controllers below")]))
@@ -153,6 +204,8 @@ def _controller_macros(controller: Controller) -> list[Macro]:
         Macro(f"{prefix}OUTPUT_MAX", str(config.output_max), "highest controller output"),
         Macro(f"{prefix}INTEGRAL_MIN", f"{integral_low}L", f"integral >= {limit_low} output counts{units}"),
         Macro(f"{prefix}INTEGRAL_MAX", f"{integral_high}L", f"integral <= {limit_high} output counts{units}"),
+        Macro(f"{prefix}SCALING_INIT", scaling_initialiser(derived.layout.scaling),
+              "sum, P, D and integral shifts: " + _scaling_note(derived.layout)),
         Macro(f"{prefix}MAX_SUM_ERROR", f"{derived.max_sum_error}{'L' if derived.max_sum_error < 1 << 31 else 'LL'}",
               "AVR221 maxSumError: integral limit / I factor" if derived.params.i_factor else "no integral action"),
     ]
@@ -172,6 +225,16 @@ def optional_fields(layouts: Sequence[Layout]) -> list[str]:
     return [name for name, _ in OPTIONAL_PARAMS if any(uses[name](layout) for layout in layouts)]
 
 
+def scaling_initialiser(scaling: Scaling) -> str:
+    """pid_scaling_t's braces."""
+    return (f"{{ {scaling.sum_shift}, {scaling.p_shift_down}, {scaling.d_shift_down}, "
+            f"{scaling.integral_shift_down} }}")
+
+
+def _scaling_note(layout: Layout) -> str:
+    return f"sum in 1/{1 << layout.sum_shift}, integral in 1/{1 << layout.integral_shift} output counts"
+
+
 def params_initialiser(controller: Controller, layouts: Sequence[Layout]) -> str:
     """The controller's PARAMS_INIT braces, in pid_params_t's field order (0 for fields only others use)."""
     prefix = controller.macro_prefix
@@ -181,7 +244,7 @@ def params_initialiser(controller: Controller, layouts: Sequence[Layout]) -> str
     fields = set(optional_fields(layouts))
     names += [prefix + _FACTOR_MACROS[factor][0][4:] if factor in present else "0"
               for name, factor in OPTIONAL_PARAMS if name in fields]
-    return "{ " + ", ".join(names) + " }"
+    return "{ " + ", ".join([*names, f"{prefix}SCALING_INIT"]) + " }"
 
 
 #: The functions that exist once per layout, pid_<name>_l<k>() (pid.h's PID_DECLARE_LAYOUT_FUNCTIONS).

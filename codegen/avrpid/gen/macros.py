@@ -58,6 +58,7 @@ LAYOUT_MACROS: tuple[LayoutMacro, ...] = (
     LayoutMacro("PID_SETPOINT_WEIGHT_D", "setpoint_weight_d", WEIGHTS),
     LayoutMacro("PID_DERIVATIVE_FILTER", "derivative_filter", BOOLEAN),
     LayoutMacro("PID_ANTI_WINDUP", "back_calculation", ANTI_WINDUP),
+    LayoutMacro("PID_FIXED_SCALING", "fixed_scaling", BOOLEAN),
 )
 BY_NAME = {macro.name: macro for macro in LAYOUT_MACROS}
 

@@ -359,6 +359,10 @@ integral's layout the inner loop's state is as large as that one's.
 
 {footprint_table}
 
+The quadcopter's six loops ([`quadcopter.toml`](../firmware/config/quadcopter.toml)): roll and pitch
+rate, filtered PIDs with different gains, share one layout with their scalings as data; their code is
+{quadcopter}.
+
 ## Processor-in-the-loop
 
 The demo firmware in simavr against each scenario's plant ([pil.md](pil.md)). "firmware = host" compares
@@ -433,7 +437,8 @@ def render(measurements: Measurements | None = None) -> Documents:
         cycle_table=cycle_table(measurements), peer_table=peer_table(measurements),
         size_table=size_table(measurements), floor_table=floor_table(measurements),
         footprint_target=_build(footprint.TARGET.flags),
-        footprint_table=footprint_table(measurements), pil_table=pil_table(measurements))
+        footprint_table=footprint_table(measurements), pil_table=pil_table(measurements),
+        quadcopter=footprint.quadcopter_cell(measurements.footprints, "×"))
     return Documents(performance, _headline(measurements))
 
 

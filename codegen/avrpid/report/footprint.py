@@ -20,6 +20,11 @@ from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, DEFAULT_CONFIG, FIR
 CASCADE = FIRMWARE / "scenarios" / "cascade" / "motor.toml"
 SLOW_INTEGRAL = FIRMWARE / "config" / "slow_integral.toml"
 FILTERED = FIRMWARE / "config" / "filtered.toml"
+QUADCOPTER = FIRMWARE / "config" / "quadcopter.toml"
+#: What the six loops may link, in multiples of what the roll-rate PID links alone: reported, not gated.
+QUADCOPTER_BUDGET = 1.5
+QUADCOPTER_ALONE = "quadcopter roll-rate PID alone"
+QUADCOPTER_SIX = "quadcopter: six loops"
 TARGET = Target("atmega328p", "-Os")
 #: The program's own objects, which are not avrpid's.
 _PROGRAM_PREFIX = "program_"
@@ -49,8 +54,10 @@ def _controllers(path: Path, names: tuple[str, ...]) -> list[config_module.Confi
 
 def firmwares() -> dict[str, list[config_module.Config]]:
     """The programs measured: each cascade loop alone and both; three copies of the inner loop, which
-    share a layout; and the slow-integral PI alone and beside the inner loop."""
+    share a layout; the slow-integral PI alone and beside the inner loop; and a quadcopter's roll-rate PID
+    alone and its six loops."""
     outer, inner = _controllers(CASCADE, ("outer", "inner"))
+    loops = _controllers(QUADCOPTER, ("roll_rate", "pitch_rate", "yaw_rate", "roll", "pitch", "yaw"))
     slow = dataclasses.replace(config_module.load(SLOW_INTEGRAL), name="slow")
     zones = [dataclasses.replace(inner, name=f"zone{index}") for index in (1, 2, 3)]
     return {
@@ -60,6 +67,8 @@ def firmwares() -> dict[str, list[config_module.Config]]:
         "three PIs of one layout": zones,
         "slow-integral PI (48-bit integral) alone": [slow],
         "slow-integral PI + cascade inner loop": [slow, inner],
+        QUADCOPTER_ALONE: loops[:1],
+        QUADCOPTER_SIX: loops,
     }
 
 
@@ -127,6 +136,18 @@ def measure(name: str, configs: list[config_module.Config], target: Target = TAR
     return FootprintRow(name, len(configs), layouts, code, sum(alone), max(alone), library_data, states)
 
 
+def quadcopter_ratio(rows: list[FootprintRow]) -> float:
+    """The six loops' code over the roll-rate PID's alone."""
+    by_name = {row.firmware: row for row in rows}
+    return by_name[QUADCOPTER_SIX].code / by_name[QUADCOPTER_ALONE].code
+
+
+def quadcopter_cell(rows: list[FootprintRow], times: str = "x") -> str:
+    ratio = quadcopter_ratio(rows)
+    met = "met" if ratio <= QUADCOPTER_BUDGET else "not met"
+    return f"{ratio:.2f}{times} the roll-rate PID alone (budget {QUADCOPTER_BUDGET}{times}, reported: {met})"
+
+
 def footprint_report() -> tuple[list[FootprintRow], str]:
     """Every firmware of :func:`firmwares` measured, written to footprint.json, and as a text table."""
     rows = [measure(name, configs) for name, configs in firmwares().items()]
@@ -136,7 +157,8 @@ def footprint_report() -> tuple[list[FootprintRow], str]:
         [[row.firmware, str(row.controllers), str(row.layouts), str(row.code), str(row.separately),
           str(row.library_data), str(row.states)] for row in rows])
     return rows, (f"several controllers, {TARGET.label}: avrpid's flash bytes in a program calling every function "
-                  f"of every controller, and in one build per controller, summed; RAM bytes\n{table}\n-> {path}")
+                  f"of every controller, and in one build per controller, summed; RAM bytes\n{table}\n"
+                  f"quadcopter's six loops: {quadcopter_cell(rows)}\n-> {path}")
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,15 @@ import random
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from avrpid.model import INTEGRAL_LIMIT, UNIT_FRACTION_MAX, PidParams
+from avrpid.model import (
+    INTEGRAL_LIMIT,
+    INTEGRAL_SHIFT_DOWN_MAX,
+    SUM_SHIFT_MAX,
+    TERM_SHIFT_MAX,
+    UNIT_FRACTION_MAX,
+    PidParams,
+    Scaling,
+)
 
 INT16_MIN, INT16_MAX = -32768, 32767
 
@@ -102,6 +110,16 @@ def random_params(generator: random.Random) -> PidParams:
     integral_low, integral_high = sorted((integral_limit(), integral_limit()))
     return PidParams(factor(), factor(), factor(), low, high, integral_low, integral_high,
                      factor(), factor(), fraction(), fraction())
+
+
+def random_scaling(generator: random.Random) -> Scaling:
+    """A scaling for a layout whose scaling is each controller's: mostly within the ranges, the extremes
+    often, and now and then any byte at all, which pid_init() must normalise."""
+    def shift(high: int) -> int:
+        return generator.choice((0, high, high + 1, generator.randint(0, high), generator.randint(0, high),
+                                 generator.randint(0, 255)))
+
+    return Scaling(shift(SUM_SHIFT_MAX), shift(TERM_SHIFT_MAX), shift(TERM_SHIFT_MAX), shift(INTEGRAL_SHIFT_DOWN_MAX))
 
 
 def cycle_workload() -> Iterator[tuple[GainSet, list[Sample]]]:

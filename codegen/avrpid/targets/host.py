@@ -63,8 +63,22 @@ def params_fields(layouts: Sequence[Layout]) -> list[str]:
     return [*CORE_FIELDS, *header.optional_fields(layouts)]
 
 
-def params_values(params: PidParams, layouts: Sequence[Layout]) -> dict[str, int]:
-    return {name: getattr(params, name) for name in params_fields(layouts)}
+#: pid_scaling_t's fields, in order.
+SCALING_FIELDS = ("sum_shift", "p_shift_down", "d_shift_down", "integral_shift_down")
+
+
+def scaling_values(params: PidParams, layout: Layout) -> list[int]:
+    """pid_params_t::scaling for ``params`` on ``layout``: their own, or the layout's shifts where they have
+    none (as the model reads them)."""
+    scaling = params.scaling or layout.scaling
+    return [getattr(scaling, name) for name in SCALING_FIELDS]
+
+
+def params_values(params: PidParams, layouts: Sequence[Layout], layout: Layout | None = None) -> dict[str, object]:
+    """pid_params_t's initialiser for cffi; a missing scaling is that of ``layout`` (the first by default)."""
+    values: dict[str, object] = {name: getattr(params, name) for name in params_fields(layouts)}
+    values["scaling"] = dict(zip(SCALING_FIELDS, scaling_values(params, layout or layouts[0])))
+    return values
 
 
 def api_cdef(layouts: Sequence[Layout]) -> str:
@@ -74,9 +88,15 @@ def api_cdef(layouts: Sequence[Layout]) -> str:
     per_layout = "".join(f"""
 void pid_init_l{index}(pid_state_t *state, const pid_params_t *params);
 int16_t pid_step_l{index}(pid_state_t *state, int16_t setpoint, int16_t measurement);
-void pid_set_params_l{index}(pid_state_t *state, const pid_params_t *params);
+int8_t pid_set_params_l{index}(pid_state_t *state, const pid_params_t *params);
 void pid_set_manual_l{index}(pid_state_t *state, int16_t output);""" for index in range(len(layouts)))
     return f"""
+typedef struct {{
+    uint8_t sum_shift;
+    uint8_t p_shift_down;
+    uint8_t d_shift_down;
+    uint8_t integral_shift_down;
+}} pid_scaling_t;
 typedef struct {{
     int16_t p_factor;
     int16_t i_factor;
@@ -85,7 +105,8 @@ typedef struct {{
     int16_t output_max;
     int32_t integral_min;
     int32_t integral_max;
-{optional}}} pid_params_t;
+{optional}    pid_scaling_t scaling;
+}} pid_params_t;
 typedef struct {{
     int32_t integral;
     uint8_t flags;
@@ -141,7 +162,7 @@ def macro_names(*headers: Path) -> list[str]:
     names: list[str] = []
     for path in headers:
         for name in re.findall(r"^#define\s+([A-Z][A-Z0-9_]*)[ \t]+\S", path.read_text(), re.MULTILINE):
-            if name not in names and not name.endswith("PARAMS_INIT"):
+            if name not in names and not name.endswith("_INIT"):
                 names.append(name)
     return names
 
@@ -186,7 +207,7 @@ class HostPid:
         getattr(self._lib, f"pid_init_l{layout_index}")(self._state, self._params(params))
 
     def _params(self, params: PidParams) -> object:
-        return self._ffi.new("pid_params_t *", params_values(params, self.layouts))
+        return self._ffi.new("pid_params_t *", params_values(params, self.layouts, self.layout))
 
     def step(self, setpoint: int, measurement: int) -> int:
         return int(self._step(self._state, setpoint, measurement))
@@ -201,8 +222,8 @@ class HostPid:
     def reset_integrator(self) -> None:
         self._lib.pid_reset_integrator(self._state)
 
-    def set_params(self, params: PidParams) -> None:
-        getattr(self._lib, f"pid_set_params_l{self.layout_index}")(self._state, self._params(params))
+    def set_params(self, params: PidParams) -> int:
+        return int(getattr(self._lib, f"pid_set_params_l{self.layout_index}")(self._state, self._params(params)))
 
     def set_manual(self, output: int) -> None:
         getattr(self._lib, f"pid_set_manual_l{self.layout_index}")(self._state, output)

@@ -88,7 +88,7 @@ class VectorRunner:
         self.layouts = header.read_layouts(config_header)
         self.select_layout(layout_index)
         self._fields = host.params_fields(self.layouts)
-        self._params_format = "<" + "".join(_FIELD_CODES[name] for name in self._fields)
+        self._params_format = "<" + "".join(_FIELD_CODES[name] for name in self._fields) + "4B"
         elf = avrbuild.vector_runner(target, config_header)
         self.elf = elf
         symbols = avrbuild.symbols(elf)
@@ -139,7 +139,8 @@ class VectorRunner:
 
     def _write_params(self, params: PidParams) -> None:
         self._write(self._symbols["runner_params"], struct.pack(
-            self._params_format, *(getattr(params, name) for name in self._fields)))
+            self._params_format, *(getattr(params, name) for name in self._fields),
+            *host.scaling_values(params, self.layout)))
 
     def init(self, params: PidParams) -> None:
         self._write_params(params)
@@ -148,9 +149,10 @@ class VectorRunner:
     def reset_integrator(self) -> None:
         self._batch(_RUNNER_RESET_INTEGRATOR, [])
 
-    def set_params(self, params: PidParams) -> None:
+    def set_params(self, params: PidParams) -> int:
         self._write_params(params)
         self._batch(_RUNNER_SET_PARAMS, [])
+        return struct.unpack("<b", self._read(self._symbols["runner_status"], 1))[0]
 
     def set_manual(self, output: int) -> None:
         self._write(self._symbols["runner_manual_output"], struct.pack("<h", output))
