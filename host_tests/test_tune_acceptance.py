@@ -25,22 +25,27 @@ def _amigo(results: dict) -> dict[str, acceptance.Outcome]:
     return {plant: row["amigo"] for plant, row in results.items() if isinstance(row["amigo"], acceptance.Outcome)}
 
 
-def test_amigo_applies_to_every_plant_with_dead_time(results: dict) -> None:
-    # The first-order lag alone has no dead time (its model's L is the hold's T/2): AMIGO refuses it.
-    refused = {plant for plant, row in results.items() if isinstance(row["amigo"], acceptance.Refusal)}
-    assert refused == {acceptance.PLANTS[0].name}
-    assert results[acceptance.PLANTS[0].name]["amigo"].reason.startswith("plant.dead_time:")
+#: The first-order lag alone has no dead time (its model's L is the hold's T/2): the sampling dominates, and
+#: AMIGO's loop, stable, misses the rule's Ms.
+SAMPLING_DOMINATED = {acceptance.PLANTS[0].name}
+
+
+def test_amigo_gives_every_plant_a_stable_loop(results: dict) -> None:
+    amigo = _amigo(results)
+    assert set(amigo) == {plant.name for plant in acceptance.PLANTS}
+    assert all(outcome.controller == "PID" and outcome.stable for outcome in amigo.values())
 
 
 def test_amigo_pid_keeps_ms_at_most_1_5_through_the_quantised_sampled_loop(results: dict) -> None:
     amigo = _amigo(results)
-    assert len(amigo) == len(acceptance.PLANTS) - 1
-    assert all(outcome.controller == "PID" and outcome.stable for outcome in amigo.values())
-    assert {plant: outcome.ms for plant, outcome in amigo.items() if outcome.ms > MS_BOUND} == {}
+    assert {plant: outcome.ms for plant, outcome in amigo.items() if outcome.ms > MS_BOUND} == {
+        plant: amigo[plant].ms for plant in SAMPLING_DOMINATED}
 
 
 def test_amigo_fixed_point_step_response_has_the_floating_point_iae(results: dict) -> None:
-    amigo = _amigo(results)
+    # Where the sampling dominates, AMIGO's gain is so high that one count of measurement moves the output
+    # by tens of counts: the quantisation, not the arithmetic, parts the two loops there.
+    amigo = {plant: outcome for plant, outcome in _amigo(results).items() if plant not in SAMPLING_DOMINATED}
     off = {plant: outcome.iae / outcome.float_iae - 1 for plant, outcome in amigo.items()
            if abs(outcome.iae / outcome.float_iae - 1) > IAE_AGREEMENT}
     assert off == {}

@@ -31,8 +31,6 @@ LAG_BENCHMARKS = {f"{count} equal lags 1/(s + 1)^{count}": _lags(count) for coun
 UNDERDAMPED = {f"underdamped ζ = {zeta}": f'type = "transfer_function"\nnum = [1.0]\nden = [1.0, {2 * zeta}, 1.0]'
                for zeta in (0.2, 0.5)}
 PLANTS = {**LAG_BENCHMARKS, **UNDERDAMPED, **{case.name: case.table for case in acceptance.PLANTS}}
-#: The first-order lag alone has no dead time but the hold's: AMIGO refuses it (and names migo).
-AMIGO_REFUSED = {acceptance.PLANTS[0].name}
 #: AMIGO's FOPDT of a lightly damped plant misses its resonance: the PID it gives is unstable there, and
 #: the warning names migo.
 AMIGO_UNSTABLE = {("underdamped ζ = 0.2", "PID")}
@@ -82,9 +80,6 @@ def test_amigo_keeps_ms_at_most_1_5_on_the_lag_benchmarks(tuned: dict, name: str
 @pytest.mark.parametrize("name", PLANTS)
 def test_amigo_gives_every_plant_a_loop_with_its_ms_reported(tuned: dict, name: str, controller: str) -> None:
     outcome = tuned[name, "amigo", controller]
-    if name in AMIGO_REFUSED:
-        assert outcome.refusal.startswith("plant.dead_time:") and "--rule migo" in outcome.refusal
-        return
     assert outcome.margins is not None and math.isfinite(outcome.margins.ms) and outcome.margins.ms > 1.0
     assert outcome.margins.stable == ((name, controller) not in AMIGO_UNSTABLE)
     missed = not outcome.margins.stable or abs(outcome.margins.ms - DESIGN_MS) > 0.1

@@ -114,7 +114,6 @@ TUNE_ERRORS = [
     ("{plant} --rule amigo --sample-period 0.1 -o {dir}/missing/tuned.toml", "-o {dir}/missing/tuned.toml: directory"),
     ("{plant} --rule amigo --sample-period 0 -o {out}", "--sample-period: must be > 0"),
     ("{plant} --rule amigo --sample-period 0.1 --base {bad_base} -o {out}", "{bad_base}: output.min: must be below"),
-    ("{lag} --rule amigo --sample-period 0.1 -o {out}", "{lag}: plant.dead_time: amigo needs a dead time"),
     ("{plant} --rule simc --controller PID --sample-period 0.1 -o {out}", "--controller PID: simc PID needs"),
     ("{plant} --rule simc --lambda 2 --sample-period 0.1 -o {out}", "--lambda: only the lambda rule"),
     ("{missing} --rule amigo --sample-period 0.1 -o {out}", "{missing}: cannot read"),

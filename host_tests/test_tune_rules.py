@@ -196,8 +196,6 @@ def test_half_rule_reduction(case: ReductionCase) -> None:
 
 REFUSALS = [
     # (plant, request, ConfigError field or UsageError argument, message fragment)
-    ("type = 'fopdt'\ngain = 1.0\ntime_constant = 1.0", design.Request("amigo", "PID", 0.01),
-     "plant.dead_time", "5 sample periods"),
     ("type = 'transfer_function'\nnum = [1.0]\nden = [1.0, -0.5]", design.Request("amigo", "PI", 0.01),
      "plant.den", "unstable"),
     ("type = 'transfer_function'\nnum = [1.0]\nden = [1.0, 1.0, -2.0]", design.Request("migo", "PI", 0.01),

@@ -266,30 +266,31 @@ PID_INLINE int64_t scale_up(int64_t value, int shift)
 }
 
 /*
- * Whether a layout's options include option: a constant where every layout of the firmware agrees on
- * it, so the code that shares them compiles only what some layout needs.
+ * Whether a layout's options include option: a constant where the layouts that share the code agree on
+ * it (some: the options any of them has; every: those all of them have), so that code compiles only
+ * what some layout needs.
  */
-PID_INLINE uint8_t has_option(uint8_t options, uint8_t option)
+PID_INLINE uint8_t option_among(uint8_t options, uint8_t option, uint8_t some, uint8_t every)
 {
-    if (!(PID_SOME_OPTIONS & option)) {
+    if (!(some & option)) {
         return 0;
     }
-    if (PID_EVERY_OPTION & option) {
+    if (every & option) {
         return 1;
     }
     return (uint8_t)((options & option) != 0);
 }
 
-/* has_option() among the layouts with the kernel's features, for the mode-change step only they share. */
+/* Among every layout of the firmware. */
+PID_INLINE uint8_t has_option(uint8_t options, uint8_t option)
+{
+    return option_among(options, option, (uint8_t)PID_SOME_OPTIONS, (uint8_t)PID_EVERY_OPTION);
+}
+
+/* Among the layouts with the kernel's features, for the mode-change step only they share. */
 PID_INLINE uint8_t has_kernel_option(uint8_t options, uint8_t option)
 {
-    if (!(PID_KERNEL_SOME_OPTIONS & option)) {
-        return 0;
-    }
-    if (PID_KERNEL_EVERY_OPTION & option) {
-        return 1;
-    }
-    return (uint8_t)((options & option) != 0);
+    return option_among(options, option, (uint8_t)PID_KERNEL_SOME_OPTIONS, (uint8_t)PID_KERNEL_EVERY_OPTION);
 }
 
 PID_INLINE int16_t factor_in_range(int16_t factor)

@@ -319,9 +319,8 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     integral_limits = _integral_limits(config)
     scaling = choose_scaling(config, integral_limits, kernel_only, min_bits, shared)
     layout = replace(scaling.layout, **_structure(config))
-    # The scaling is compiled in where the assembly kernel runs it; elsewhere it is run-time data unless
-    # fix_lone_scalings finds no other controller of these features to share a layout with.
-    layout = replace(layout, fixed_scaling=layout.kernel_features and layout.kernel_shifts)
+    # One controller alone has its scaling compiled in; derive_all() makes it run-time data where others of
+    # the same features have other scalings.
     p, i, d = scaling.factors
     extra, warnings = _structure_factors(config, p, d)
     coarse = [
@@ -356,21 +355,21 @@ def derive_all(configs: Sequence[Config], allow_coarse: bool = False) -> list[De
         if prefix:
             item = replace(item, warnings=tuple(f"{prefix}.{warning}" for warning in item.warnings))
         derived.append(item)
-    return fix_lone_scalings(derived)
+    return share_scalings(derived)
 
 
 def _features(layout: Layout) -> Layout:
     return replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
 
 
-def fix_lone_scalings(derived: Sequence[Derived]) -> list[Derived]:
-    """The controllers whose features no other controller shares with another scaling get their scaling
-    compiled in, so that the C folds its shifts as the assembly kernel's layouts do; the others keep it
-    as run-time data, and share one layout per feature set."""
+def share_scalings(derived: Sequence[Derived]) -> list[Derived]:
+    """Controllers of features that others share with another scaling get their scaling as run-time data,
+    so that they share one layout, unless the assembly kernel runs it (it needs its shifts compiled in);
+    every other controller keeps its scaling compiled in, so that the C folds its shifts."""
     scalings: dict[Layout, set[tuple[int, ...]]] = {}
     for item in derived:
         layout = item.layout
         scalings.setdefault(_features(layout), set()).add(
             (layout.sum_shift, layout.p_shift_down, layout.d_shift_down, layout.integral_shift_down))
-    return [replace(item, layout=replace(item.layout, fixed_scaling=True))
-            if len(scalings[_features(item.layout)]) == 1 else item for item in derived]
+    return [item if len(scalings[_features(item.layout)]) == 1 or item.layout.runs_assembly_kernel
+            else replace(item, layout=replace(item.layout, fixed_scaling=False)) for item in derived]

@@ -86,7 +86,7 @@ def migo_gains(plant: Plant, controller: str, period: float, ms: float) -> rules
     if controller not in ("PI", "PID"):
         raise rules.controller_error("migo", controller, ("PI", "PID"))
     model = rules.reduce(plant, period)
-    start = _positive(rules.amigo(controller, model, check_dead_time=False))
+    start = _positive(rules.amigo(controller, model))
     kd = start.kp * start.td if start.td else 0.0
     result = migo.design(plant, period, ms, (start.kp, start.kp / (start.ti or math.inf), kd))
     ti = result.kp / result.ki

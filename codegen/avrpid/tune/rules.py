@@ -305,19 +305,17 @@ def tyreus_luyben(controller: str, kc: float, pc: float) -> Gains:
                  note=f"Kc = {kc:.6g}, Pc = {pc:.6g} s of the sampled loop")
 
 
-def amigo(controller: str, model: Model, check_dead_time: bool = True) -> Gains:
+def amigo(controller: str, model: Model) -> Gains:
     """Åström & Hägglund's AMIGO rules for PI and PID, with their setpoint weight."""
     if controller not in ("PI", "PID"):
         raise controller_error("amigo", controller, ("PI", "PID"))
-    if check_dead_time and model.plant_dead_time < AMIGO_MIN_DEAD_TIME_SAMPLES * model.sample_period:
-        raise ConfigError("plant.dead_time", f"amigo needs a dead time of {AMIGO_MIN_DEAD_TIME_SAMPLES} sample periods "
-                          f"or more (this plant's model has {model.plant_dead_time:.3g} s, T = "
-                          f"{model.sample_period:g} s): with less the sampling dominates the loop and the rule's "
-                          "Ms of 1.4 does not hold; use --rule lambda or simc, or, if the plant has dead time, "
-                          "a shorter --sample-period; or --rule migo, which holds Ms on the sampled loop")
     k, t, dead = model.gain, model.time_constant, model.dead_time
     b = 0.0 if model.normalised_dead_time <= AMIGO_WEIGHT_SWITCH else 1.0
     note = f"model {model.describe()} ({model.derivation}), τ = {model.normalised_dead_time:.4g}"
+    if model.plant_dead_time < AMIGO_MIN_DEAD_TIME_SAMPLES * model.sample_period:
+        # The loop is still tuned; its Ms, checked on the sampled loop, says how far the rule missed.
+        note += (f"; dead time under {AMIGO_MIN_DEAD_TIME_SAMPLES} sample periods: the sampling dominates and "
+                 "AMIGO's Ms of 1.4 need not hold")
     if model.integrating:  # the rules' limits as T → ∞ with K/T the integrating gain
         if controller == "PI":
             return Gains(0.35 / (k * dead), 13.35 * dead, b=b, note=note)
