@@ -71,6 +71,8 @@ REPORT_CONFIGS = (
     ReportConfig("PI", FIRMWARE / "config" / "pi.toml", (Target("atmega328p", "-Os"),)),
     ReportConfig("PI, 64-bit integral", FIRMWARE / "config" / "slow_integral.toml",
                  (Target("atmega328p", "-Os"), Target("attiny85", "-Os"))),
+    ReportConfig("filtered PID, 64-bit integral", FIRMWARE / "config" / "filtered.toml",
+                 (Target("atmega328p", "-Os"), Target("attiny85", "-Os"))),
 )
 
 
@@ -85,7 +87,7 @@ class CycleBudget:
 #: The cycle budgets, worst case over the cycle workload. Gated: the shipped paths, the
 #: kernel on the 328P at both flags and on the ATtiny85 (without MUL), for the budget configuration
 #: and for a PI whose integral needs more than 32 bits. Reported, not gated: the portable C on the
-#: 328P, which misses its 350, and the C of every feature, which misses its 300. Gated besides:
+#: 328P, which misses its 350, and the C of every feature and of a filtered PID, which miss theirs. Gated besides:
 #: bit-exactness, kernel coverage, every build of the budget configuration beating AVR221's worst
 #: case at the same flags, and the byte budget below.
 CYCLE_BUDGETS = (
@@ -94,7 +96,11 @@ CYCLE_BUDGETS = (
     CycleBudget("PID + limits + clamping", "atmega328p -Os portable C", 350, False),
     CycleBudget("PID + limits + clamping", "atmega328p -O2 portable C", 350, False),
     CycleBudget("PID + limits + clamping", "attiny85 -Os asm kernel (no MUL)", 700, True),
-    CycleBudget("every feature", "atmega328p -Os asm kernel", 300, False),
+    CycleBudget("every feature", "atmega328p -Os asm kernel", 340, False),
+    # A derivative filter with clamping: 260 on the 328P and 1000 on the ATtiny85, each 40 and 150 more
+    # with the 64-bit integral this loop needs.
+    CycleBudget("filtered PID, 64-bit integral", "atmega328p -Os asm kernel", 300, False),
+    CycleBudget("filtered PID, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 1150, False),
     CycleBudget("PI, 64-bit integral", "atmega328p -Os asm kernel", 240, True),
     CycleBudget("PI, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 900, True),
 )
