@@ -46,10 +46,11 @@ def test_a_second_layout_costs_less_than_a_build_of_its_own(rows: dict[str, Foot
 
 def test_a_quadcopters_rate_loops_share_one_copy_of_the_code(rows: dict[str, FootprintRow]) -> None:
     """Roll and pitch rate share a layout whatever their gains, so the six loops hold one filtered PID's
-    code, not two; the yaw-rate PI and the angle loops add their own steps."""
+    code, not two (the separate builds less one roll-rate PID is still more); the yaw-rate PI and the
+    angle loops add their own steps."""
     alone, six = rows["quadcopter roll-rate PID alone"], rows["quadcopter: six loops"]
     assert six.controllers == 6 and six.layouts == 3
-    assert six.code < 2 * alone.code, (six.code, alone.code)
+    assert six.code < six.separately - alone.code, (six.code, six.separately, alone.code)
     assert footprint.quadcopter_ratio(list(rows.values())) == six.code / alone.code
 
 

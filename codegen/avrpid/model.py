@@ -15,6 +15,7 @@ is AVR221's scaling.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Literal
@@ -50,6 +51,11 @@ Weight = Literal["zero", "one", "fraction"]
 
 def clamp(value: int, low: int, high: int) -> int:
     return max(low, min(high, value))
+
+
+def rescale(value: int, shift: int) -> int:
+    """value·2^shift, floored where shift < 0: a quantity moved into units 2^shift times finer."""
+    return value << shift if shift >= 0 else value >> -shift
 
 
 @dataclass(frozen=True)
@@ -201,6 +207,7 @@ class Pid:
     manual_output: int | None = None  # None in automatic mode
     saturation: int = 0  # +1 / −1: the last automatic output was clamped at the upper / lower limit
     retune_from: PidParams | None = None  # the gains before pid_set_params(), until the next step
+    retune_scaling: Scaling | None = None  # their scaling, in which the integral and the filter stay till then
     scaling: Scaling = field(default=Scaling(), repr=False)  # the scaling in force
     _thresholds: tuple[int, int] = field(default=(0, 0), repr=False)
 
@@ -247,7 +254,11 @@ class Pid:
         """pid_step(): inputs are int16, the result is within the output limits."""
         if self.retune_from is not None:
             old, new = self.retune_from, self.params
-            self.retune_from = None
+            old_scaling, self.retune_from, self.retune_scaling = self.retune_scaling or self.scaling, None, None
+            if old_scaling != self.scaling:
+                if self.manual_output is None:
+                    return self._change_scaling(old, old_scaling, setpoint, measurement)
+                self._move_history(old_scaling)
             if self.manual_output is None:
                 # The step of a change: the old gains within the new limits; then the integral takes over
                 # the change of the P term at these inputs, and the new gains act from the next step.
@@ -307,6 +318,36 @@ class Pid:
         self.integral = integral
         return output
 
+    def _move_history(self, old: Scaling) -> None:
+        """The integral and the filter's state, held in ``old``'s units, into those of the scaling in force."""
+        self.integral = self._clamp_integral(rescale(self.integral, self.scaling.integral_shift - old.integral_shift))
+        limit = (DECISIVE_MAGNITUDE - 1) << FILTER_FRACTION_BITS
+        self.derivative = clamp(rescale(self.derivative, self.scaling.sum_shift - old.sum_shift), -limit, limit)
+
+    def _change_scaling(self, old: PidParams, old_scaling: Scaling, setpoint: int, measurement: int) -> int:
+        """The step of a change of scaling: the old gains in their own scaling, within the new limits taken
+        into its units (inwards), on a copy of the controller; then the integral and the filter's state move
+        into the new units, and the integral takes over the P change, both P terms in the new sum's units."""
+        new = self.params
+        # The new integral limits in the old units: the sum's for a 64-bit integral, its own otherwise.
+        shift = (old_scaling.sum_shift - self.scaling.sum_shift if self.layout.wide_integral
+                 else old_scaling.integral_shift - self.scaling.integral_shift)
+        view = replace(new, **{name: getattr(old, name) for name in GAIN_FIELDS},
+                       integral_min=-rescale(-new.integral_min, shift), integral_max=rescale(new.integral_max, shift),
+                       scaling=old_scaling)
+        before = copy.copy(self)
+        before._adopt(view)
+        before.integral = before._clamp_integral(self.integral)
+        output = before.step(setpoint, measurement)
+        self.integral, self.derivative, self.saturation = before.integral, before.derivative, before.saturation
+        self.last_setpoint, self.last_measurement = before.last_setpoint, before.last_measurement
+        self._move_history(old_scaling)
+        change = (rescale(before._proportional(before.params, setpoint, measurement),
+                          self.scaling.sum_shift - old_scaling.sum_shift)
+                  - self._proportional(new, setpoint, measurement))
+        self.integral = self._clamp_integral(self.integral + (change << self.scaling.integral_shift_down))
+        return output
+
     def reset_integrator(self) -> None:
         self.integral = self._clamp_integral(0)
 
@@ -321,12 +362,14 @@ class Pid:
         integral absorbs the change of the P term at its inputs. Parameters of another scaling than the one
         in force (where they carry one) are refused with PID_ERROR_SCALING, and nothing changes."""
         own = params.scaling.normalised(self.layout.wide_integral) if params.scaling is not None else self.scaling
-        if self.scaling_of(params) != self.scaling or own != self.scaling:
+        if self.layout.fixed_scaling and own != self.scaling:
             return PID_ERROR_SCALING
         if self.retune_from is None:
-            self.retune_from = self.params
+            self.retune_from, self.retune_scaling = self.params, self.scaling
         self._adopt(params)
-        self.integral = self._clamp_integral(self.integral)
+        if self.scaling == self.retune_scaling:
+            # In the units in force; otherwise the step of the change takes the integral into them.
+            self.integral = self._clamp_integral(self.integral)
         if self.manual_output is not None:
             self.manual_output = clamp(self.manual_output, self.params.output_min, self.params.output_max)
         return PID_OK

@@ -97,6 +97,7 @@
 #define PID_USES_FILTER(k) (PID_L##k##_DERIVATIVE_FILTER)
 #define PID_USES_TRACKING(k) (PID_L##k##_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION)
 #define PID_USES_WIDE_INTEGRAL(k) (PID_L##k##_WIDE_INTEGRAL)
+#define PID_USES_RUN_TIME_SCALING(k) (!PID_L##k##_FIXED_SCALING)
 #if PID_ANY_LAYOUT(PID_USES_P_SETPOINT_FACTOR)
 #define PID_HAS_P_SETPOINT_FACTOR 1
 #else
@@ -121,6 +122,11 @@
 #define PID_HAS_TRACKING 1
 #else
 #define PID_HAS_TRACKING 0
+#endif
+#if PID_ANY_LAYOUT(PID_USES_RUN_TIME_SCALING)
+#define PID_HAS_RUN_TIME_SCALING 1
+#else
+#define PID_HAS_RUN_TIME_SCALING 0
 #endif
 #if PID_ANY_LAYOUT(PID_USES_WIDE_INTEGRAL)
 #define PID_HAS_WIDE_INTEGRAL 1
@@ -255,6 +261,10 @@ struct pid_state {
 #if PID_HAS_TRACKING
     uint16_t retune_tracking_factor;
 #endif
+#if PID_HAS_RUN_TIME_SCALING
+    pid_scaling_t retune_scaling; /**< Their scaling, in whose units the integral and the filter's state
+                                       stay until the step of the change. */
+#endif
 #if PID_HAS_WIDE_INTEGRAL
     int64_t wide_integral_min; /**< The wide integral's limits: integral_min and integral_max (in the sum's units) scaled. */
     int64_t wide_integral_max;
@@ -340,9 +350,14 @@ struct pid_state {
  * a new I gain does not rescale it. The derivative history and the mode are
  * kept; in manual mode the tracking integral follows the new parameters at
  * once. Several calls before a step: the old gains are those of the last
- * output. The scaling stays: parameters of another scaling return
- * PID_ERROR_SCALING and change nothing (where the layout's scaling is fixed,
- * the parameters' scaling field is not read, as in pid_init()).
+ * output. Where the layout's scaling is fixed, parameters of another scaling
+ * return PID_ERROR_SCALING and change nothing. Elsewhere the new scaling
+ * comes with them: the step of the change runs the old gains in the old
+ * scaling, within the new integral limits taken into its units (inwards),
+ * then moves the integral and the filter's state into the new units
+ * (floored) before the integral takes over the P change, both P terms in the
+ * new sum's units. That step works on the state in place, with the new
+ * parameters kept on the stack meanwhile.
  *
  * **Scaling and overflow.** The correction is formed like the P term, limited
  * to ±2^30, and the integral clamped to the new limits, so any parameters are

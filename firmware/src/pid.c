@@ -100,9 +100,9 @@ PID_SHARED void init_any_layout(pid_state_t *state, const pid_params_t *params, 
 }
 
 /*
- * pid_set_params() of every layout: the layout passes its mode-change step, its own shifts (the scaling in
- * force where it is fixed) and its options. Parameters whose scaling, normalised, is not the one in force
- * change nothing.
+ * pid_set_params() of every layout: the layout passes its mode-change step, its own shifts and its
+ * options. Where its scaling is fixed, parameters of another (normalised) change nothing; elsewhere the
+ * new scaling comes with them, and the step of the change moves the integral into its units.
  */
 PID_SHARED pid_status_t set_params_any_layout(pid_state_t *state, const pid_params_t *params,
                                               pid_special_step_t special_step, uint8_t sum_shift,
@@ -112,34 +112,131 @@ PID_SHARED pid_status_t set_params_any_layout(pid_state_t *state, const pid_para
     pid_scaling_t wanted = params->scaling;
 
     normalise_scaling(&wanted, has_option(options, PID_OPTION_WIDE_INTEGRAL));
-    if (!has_option(options, PID_OPTION_FIXED_SCALING)) {
-        sum_shift = state->params.scaling.sum_shift;
-        p_shift_down = state->params.scaling.p_shift_down;
-        d_shift_down = state->params.scaling.d_shift_down;
-        integral_shift_down = state->params.scaling.integral_shift_down;
-    }
-    if (wanted.sum_shift != sum_shift || wanted.p_shift_down != p_shift_down || wanted.d_shift_down != d_shift_down ||
-        wanted.integral_shift_down != integral_shift_down) {
+    if (has_option(options, PID_OPTION_FIXED_SCALING) &&
+        (wanted.sum_shift != sum_shift || wanted.p_shift_down != p_shift_down || wanted.d_shift_down != d_shift_down ||
+         wanted.integral_shift_down != integral_shift_down)) {
         return PID_ERROR_SCALING;
     }
     state->special_step = special_step;
     /* Several changes before a step: the correction is against the gains that produced the last output. */
     if (!(state->flags & PID_FLAG_RETUNE)) {
         save_gains(state);
+#if PID_HAS_RUN_TIME_SCALING
+        state->retune_scaling = state->params.scaling;
+#endif
         state->flags |= PID_FLAG_RETUNE | PID_FLAG_SPECIAL;
     }
     adopt(state, params, sum_shift, integral_shift_down, options);
+#if PID_HAS_RUN_TIME_SCALING
+    /* A new scaling: the integral stays in the old one's units until the step of the change. */
+    if (!has_option(options, PID_OPTION_FIXED_SCALING) && !same_scaling(&state->retune_scaling, &state->params.scaling)) {
+        state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
+                                                    state->params.output_max);
+        return PID_OK;
+    }
+#endif
     settle_any_integral(state, options);
     state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
                                                 state->params.output_max);
     return PID_OK;
 }
 
+#if PID_HAS_RUN_TIME_SCALING
+/* A layout's P term at the parameters given, for the step of a change of scaling. */
+typedef int64_t (*pid_proportional_t)(const pid_params_t *params, int16_t setpoint, int16_t measurement);
+
+/* Whether the step to come is that of a change of scaling: the integral is still in the old one's units. */
+PID_INLINE uint8_t scaling_pending(const pid_state_t *state, uint8_t options)
+{
+    return (uint8_t)(!has_option(options, PID_OPTION_FIXED_SCALING) && (state->flags & PID_FLAG_RETUNE) &&
+                     !same_scaling(&state->retune_scaling, &state->params.scaling));
+}
+
+/*
+ * The integral and the filter's state, in the old scaling's units, moved into those in force: floored,
+ * then clamped (the integral to its limits, the filter's state to ±(2^30 − 1) of the sum). A value scaled
+ * up is first brought within one unit of its limits, so that it stays below 2^62.
+ */
+PID_SHARED void move_history(pid_state_t *state, uint8_t options)
+{
+    const pid_scaling_t *old = &state->retune_scaling;
+    const pid_scaling_t *now = &state->params.scaling;
+    int8_t sum_shift = (int8_t)(now->sum_shift - old->sum_shift);
+    int8_t shift = (int8_t)(sum_shift + now->integral_shift_down - old->integral_shift_down);
+    uint8_t wide = has_option(options, PID_OPTION_WIDE_INTEGRAL);
+    int64_t low = wide ? wide_integral_min_of(state) : state->params.integral_min;
+    int64_t high = wide ? wide_integral_max_of(state) : state->params.integral_max;
+    int64_t value = rescale_within(wide ? wide_integral_of(state) : state->integral, shift, low, high);
+
+    if (wide) {
+        settle_wide_integral(state, value);
+    } else {
+        state->integral = (int32_t)value;
+    }
+    move_filter_state(state, sum_shift);
+}
+
+/*
+ * The step of a change of scaling: the old gains in their own scaling, within the new limits taken into
+ * its units (inwards), in the state itself (the new parameters and what they derive wait on the stack);
+ * then the integral and the filter's state move into the new units, and the integral takes over the P
+ * change, both P terms in the new sum's units (the change limited to ±2^30, which changes no clamp).
+ */
+PID_SHARED int16_t change_scaling(pid_state_t *state, int16_t setpoint, int16_t measurement,
+                                  int16_t (*step)(pid_state_t *state, int16_t setpoint, int16_t measurement),
+                                  pid_proportional_t proportional, uint8_t options)
+{
+    pid_params_t *params = &state->params;
+    const pid_params_t kept = state->params;
+    const int32_t kept_below_min = state->total_below_min;
+    const int32_t kept_above_max = state->total_above_max;
+    const pid_scaling_t old = state->retune_scaling;
+    uint8_t wide = has_option(options, PID_OPTION_WIDE_INTEGRAL);
+    int8_t sum_shift = (int8_t)(old.sum_shift - kept.scaling.sum_shift);
+    int8_t shift = wide ? sum_shift : (int8_t)(sum_shift + old.integral_shift_down - kept.scaling.integral_shift_down);
+    int16_t output;
+    int64_t change;
+
+    old_gains_into(state, params);
+    params->scaling = old;
+    params->integral_min = (int32_t)-rescale_within(-(int64_t)kept.integral_min, shift, -PID_INTEGRAL_LIMIT,
+                                                    PID_INTEGRAL_LIMIT);
+    params->integral_max = (int32_t)rescale_within(kept.integral_max, shift, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
+    adopt(state, params, old.sum_shift, old.integral_shift_down, options);
+    state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
+    if (wide) {
+        settle_wide_integral(state, wide_integral_of(state));
+    } else {
+        state->integral = clamp_integral(state, state->integral);
+    }
+    output = step(state, setpoint, measurement);
+    /* Limited to ±2^32: the new P term is below 2^31, so the difference keeps its side of ±2^30. */
+    change = rescale_within(proportional(params, setpoint, measurement), (int8_t)-sum_shift, -((int64_t)1 << 32),
+                            (int64_t)1 << 32);
+    *params = kept;
+    state->total_below_min = kept_below_min;
+    state->total_above_max = kept_above_max;
+    scale_wide_limits(state, kept.scaling.integral_shift_down);
+    move_history(state, options);
+    change = clamp_int64(change - proportional(params, setpoint, measurement), -PID_DECISIVE, PID_DECISIVE);
+    if (wide) {
+        settle_wide_integral(state, wide_integral_of(state) + scale_up(change, kept.scaling.integral_shift_down));
+    } else {
+        state->integral = (int32_t)clamp_int64(state->integral + scale_up(change, kept.scaling.integral_shift_down),
+                                               params->integral_min, params->integral_max);
+    }
+    return output;
+}
+#endif
+
 #if PID_ANY_LAYOUT(PID_KERNEL_FEATURES_OF)
 /* What the mode-change step shared by the layouts with the kernel's features needs of one of them: its
  * shifts, its options (PID_OPTION_*) and its pid_step(). */
 typedef struct {
     int16_t (*step)(pid_state_t *state, int16_t setpoint, int16_t measurement);
+#if PID_HAS_RUN_TIME_SCALING
+    pid_proportional_t proportional; /* for the step of a change of scaling; 0 where the scaling is fixed */
+#endif
     uint8_t sum_shift;
     uint8_t p_shift_down;
     uint8_t d_shift_down;
@@ -217,6 +314,11 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
         state->flags = PID_FLAG_HAS_LAST | PID_FLAG_MANUAL | PID_FLAG_SPECIAL;
         output = state->manual_output;
     } else if (state->flags & PID_FLAG_RETUNE) {
+#if PID_HAS_RUN_TIME_SCALING
+        if (scaling_pending(state, options)) {
+            return change_scaling(state, setpoint, measurement, layout->step, layout->proportional, options);
+        }
+#endif
         /* This step with the old gains and the new limits; the integral then takes over the P change. */
         state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
         swap_gains(state);

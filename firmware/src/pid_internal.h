@@ -489,6 +489,16 @@ PID_INLINE void scale_wide_limits(pid_state_t *state, uint8_t integral_shift_dow
     state->wide_integral_min = scale_up(state->params.integral_min, integral_shift_down);
     state->wide_integral_max = scale_up(state->params.integral_max, integral_shift_down);
 }
+
+PID_INLINE int64_t wide_integral_min_of(const pid_state_t *state)
+{
+    return state->wide_integral_min;
+}
+
+PID_INLINE int64_t wide_integral_max_of(const pid_state_t *state)
+{
+    return state->wide_integral_max;
+}
 #else
 PID_INLINE int64_t wide_integral_of(const pid_state_t *state)
 {
@@ -506,6 +516,18 @@ PID_INLINE void scale_wide_limits(pid_state_t *state, uint8_t integral_shift_dow
 {
     (void)state;
     (void)integral_shift_down;
+}
+
+PID_INLINE int64_t wide_integral_min_of(const pid_state_t *state)
+{
+    (void)state;
+    return 0;
+}
+
+PID_INLINE int64_t wide_integral_max_of(const pid_state_t *state)
+{
+    (void)state;
+    return 0;
 }
 #endif
 
@@ -534,6 +556,37 @@ PID_INLINE void clear_optional_history(pid_state_t *state)
     (void)state;
 }
 
+/*
+ * clamp(value·2^shift, low, high), floored where shift < 0, for |value| < 2^62 and |low|, |high| <= 2^61:
+ * a value scaled up is first brought within one unit of the limits scaled down, so it stays below 2^62.
+ * Out of line: only the step of a change of scaling, which is rare and not timed, uses it.
+ */
+PID_NOINLINE PID_MAYBE_UNUSED static int64_t rescale_within(int64_t value, int8_t shift, int64_t low, int64_t high)
+{
+    if (shift > 0) {
+        value = clamp_int64(value, (low >> shift) - 1, (high >> shift) + 1);
+        value = scale_up(value, shift);
+    } else {
+        value >>= -shift;
+    }
+    return clamp_int64(value, low, high);
+}
+
+/* The filter's state, derivative + derivative_fraction/2^16 of the sum, moved by shift bits of the sum
+ * (|shift| <= 13, so below 2^59), floored and kept within ±(2^30 − 1) of the sum. */
+PID_INLINE void move_filter_state(pid_state_t *state, int8_t shift)
+{
+#if PID_HAS_FILTER
+    int64_t limit = scale_up(PID_DECISIVE - 1, 16);
+    int64_t value = rescale_within(scale_up(state->derivative, 16) + state->derivative_fraction, shift, -limit, limit);
+
+    state->derivative = (int32_t)(value >> 16);
+    state->derivative_fraction = (uint16_t)((uint64_t)value & 0xFFFFu);
+#endif
+    (void)state;
+    (void)shift;
+}
+
 /* The gains of the parameters into the state's retune_* fields, as pid_set_params() keeps them. */
 PID_INLINE void save_gains(pid_state_t *state)
 {
@@ -552,6 +605,32 @@ PID_INLINE void save_gains(pid_state_t *state)
 #if PID_HAS_TRACKING
     state->retune_tracking_factor = state->params.tracking_factor;
 #endif
+}
+
+/* The parameters in force with the gains kept by pid_set_params(): what the step of a change runs. */
+PID_INLINE void old_gains_into(const pid_state_t *state, pid_params_t *params)
+{
+    params->p_factor = state->retune_p_factor;
+    params->i_factor = state->retune_i_factor;
+    params->d_factor = state->retune_d_factor;
+#if PID_HAS_P_SETPOINT_FACTOR
+    params->p_setpoint_factor = state->retune_p_setpoint_factor;
+#endif
+#if PID_HAS_D_SETPOINT_FACTOR
+    params->d_setpoint_factor = state->retune_d_setpoint_factor;
+#endif
+#if PID_HAS_FILTER
+    params->filter_factor = state->retune_filter_factor;
+#endif
+#if PID_HAS_TRACKING
+    params->tracking_factor = state->retune_tracking_factor;
+#endif
+}
+
+PID_INLINE uint8_t same_scaling(const pid_scaling_t *a, const pid_scaling_t *b)
+{
+    return (uint8_t)(a->sum_shift == b->sum_shift && a->p_shift_down == b->p_shift_down &&
+                     a->d_shift_down == b->d_shift_down && a->integral_shift_down == b->integral_shift_down);
 }
 
 #define PID_SWAP(type, a, b) \
