@@ -3,7 +3,6 @@ bit-exact to the model on the host (plain and UBSan) and in simavr while the oth
 
 from __future__ import annotations
 
-import dataclasses
 import random
 import re
 import subprocess
@@ -51,8 +50,7 @@ def test_controllers_of_one_feature_set_share_a_layout_whatever_their_scaling() 
     derived = controllers("sixteen")
     layouts, named = header.controllers_of(derived)
     assert len(derived) == 16 and len({item.layout.scaling for item in derived}) > 4
-    features = {dataclasses.replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0)
-                for layout in layouts}
+    features = {layout.features for layout in layouts}
     assert len(layouts) == len(features) == 4 and not any(layout.fixed_scaling for layout in layouts)
     for controller in named:
         assert layouts[controller.layout_index].derivative_filter == controller.derived.layout.derivative_filter

@@ -131,6 +131,11 @@ class Layout:
         return Scaling(self.sum_shift, self.p_shift_down, self.d_shift_down, self.integral_shift_down)
 
     @property
+    def features(self) -> Layout:
+        """The layout without its scaling: what controllers of one feature set have in common."""
+        return replace(self, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
+
+    @property
     def runs_assembly_kernel(self) -> bool:
         """Whether AVR cores use pid_step_avr.S for this layout (pid_internal.h decides the same)."""
         return self.fixed_scaling and self.kernel_features and self.kernel_shifts

@@ -99,6 +99,16 @@ PID_SHARED void init_any_layout(pid_state_t *state, const pid_params_t *params, 
     clear_optional_history(state);
 }
 
+#if PID_HAS_RUN_TIME_SCALING
+/* Whether the step to come is that of a change of scaling: the integral is still in the old one's units. */
+PID_INLINE uint8_t scaling_pending(const pid_state_t *state, uint8_t options)
+{
+    return (uint8_t)(!has_option(options, PID_OPTION_FIXED_SCALING) && (state->flags & PID_FLAG_RETUNE) &&
+                     !same_scaling(&state->retune_scaling, &state->params.scaling));
+}
+
+#endif
+
 /*
  * pid_set_params() of every layout: the layout passes its mode-change step, its own shifts and its
  * options. Where its scaling is fixed, parameters of another (normalised) change nothing; elsewhere the
@@ -109,13 +119,14 @@ PID_SHARED pid_status_t set_params_any_layout(pid_state_t *state, const pid_para
                                               uint8_t p_shift_down, uint8_t d_shift_down, uint8_t integral_shift_down,
                                               uint8_t options)
 {
-    pid_scaling_t wanted = params->scaling;
+    if (has_option(options, PID_OPTION_FIXED_SCALING)) {
+        pid_scaling_t wanted = params->scaling;
 
-    normalise_scaling(&wanted, has_option(options, PID_OPTION_WIDE_INTEGRAL));
-    if (has_option(options, PID_OPTION_FIXED_SCALING) &&
-        (wanted.sum_shift != sum_shift || wanted.p_shift_down != p_shift_down || wanted.d_shift_down != d_shift_down ||
-         wanted.integral_shift_down != integral_shift_down)) {
-        return PID_ERROR_SCALING;
+        normalise_scaling(&wanted, has_option(options, PID_OPTION_WIDE_INTEGRAL));
+        if (wanted.sum_shift != sum_shift || wanted.p_shift_down != p_shift_down ||
+            wanted.d_shift_down != d_shift_down || wanted.integral_shift_down != integral_shift_down) {
+            return PID_ERROR_SCALING;
+        }
     }
     state->special_step = special_step;
     /* Several changes before a step: the correction is against the gains that produced the last output. */
@@ -127,30 +138,21 @@ PID_SHARED pid_status_t set_params_any_layout(pid_state_t *state, const pid_para
         state->flags |= PID_FLAG_RETUNE | PID_FLAG_SPECIAL;
     }
     adopt(state, params, sum_shift, integral_shift_down, options);
+    state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
+                                                state->params.output_max);
 #if PID_HAS_RUN_TIME_SCALING
     /* A new scaling: the integral stays in the old one's units until the step of the change. */
-    if (!has_option(options, PID_OPTION_FIXED_SCALING) && !same_scaling(&state->retune_scaling, &state->params.scaling)) {
-        state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
-                                                    state->params.output_max);
+    if (scaling_pending(state, options)) {
         return PID_OK;
     }
 #endif
     settle_any_integral(state, options);
-    state->manual_output = (int16_t)clamp_int32(state->manual_output, state->params.output_min,
-                                                state->params.output_max);
     return PID_OK;
 }
 
 #if PID_HAS_RUN_TIME_SCALING
 /* A layout's P term at the parameters given, for the step of a change of scaling. */
 typedef int64_t (*pid_proportional_t)(const pid_params_t *params, int16_t setpoint, int16_t measurement);
-
-/* Whether the step to come is that of a change of scaling: the integral is still in the old one's units. */
-PID_INLINE uint8_t scaling_pending(const pid_state_t *state, uint8_t options)
-{
-    return (uint8_t)(!has_option(options, PID_OPTION_FIXED_SCALING) && (state->flags & PID_FLAG_RETUNE) &&
-                     !same_scaling(&state->retune_scaling, &state->params.scaling));
-}
 
 /*
  * The integral and the filter's state, in the old scaling's units, moved into those in force: floored,
@@ -197,18 +199,15 @@ PID_SHARED int16_t change_scaling(pid_state_t *state, int16_t setpoint, int16_t 
     int16_t output;
     int64_t change;
 
-    old_gains_into(state, params);
+    /* The old gains into the parameters; the new ones left in the retune fields are not read again. */
+    swap_gains(state);
     params->scaling = old;
     params->integral_min = (int32_t)-rescale_within(-(int64_t)kept.integral_min, shift, -PID_INTEGRAL_LIMIT,
                                                     PID_INTEGRAL_LIMIT);
     params->integral_max = (int32_t)rescale_within(kept.integral_max, shift, -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
     adopt(state, params, old.sum_shift, old.integral_shift_down, options);
     state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
-    if (wide) {
-        settle_wide_integral(state, wide_integral_of(state));
-    } else {
-        state->integral = clamp_integral(state, state->integral);
-    }
+    settle_any_integral(state, options);
     output = step(state, setpoint, measurement);
     /* Limited to ±2^32: the new P term is below 2^31, so the difference keeps its side of ±2^30. */
     change = rescale_within(proportional(params, setpoint, measurement), (int8_t)-sum_shift, -((int64_t)1 << 32),

@@ -607,26 +607,6 @@ PID_INLINE void save_gains(pid_state_t *state)
 #endif
 }
 
-/* The parameters in force with the gains kept by pid_set_params(): what the step of a change runs. */
-PID_INLINE void old_gains_into(const pid_state_t *state, pid_params_t *params)
-{
-    params->p_factor = state->retune_p_factor;
-    params->i_factor = state->retune_i_factor;
-    params->d_factor = state->retune_d_factor;
-#if PID_HAS_P_SETPOINT_FACTOR
-    params->p_setpoint_factor = state->retune_p_setpoint_factor;
-#endif
-#if PID_HAS_D_SETPOINT_FACTOR
-    params->d_setpoint_factor = state->retune_d_setpoint_factor;
-#endif
-#if PID_HAS_FILTER
-    params->filter_factor = state->retune_filter_factor;
-#endif
-#if PID_HAS_TRACKING
-    params->tracking_factor = state->retune_tracking_factor;
-#endif
-}
-
 PID_INLINE uint8_t same_scaling(const pid_scaling_t *a, const pid_scaling_t *b)
 {
     return (uint8_t)(a->sum_shift == b->sum_shift && a->p_shift_down == b->p_shift_down &&

@@ -1,8 +1,7 @@
 /*
  * pid_layout.inc: a layout's integral update, and its pid_init(), pid_set_params() and pid_set_manual(),
  * which pass the layout's shifts and options, or its mode-change step, to the one shared implementation
- * in pid.c. Compiled by pid.c once per
- * layout (see pid_internal.h); the names below are that layout's.
+ * in pid.c. Compiled by pid.c once per layout (see pid_internal.h); the names below are that layout's.
  */
 #define settle_integral PID_LAYOUT_NAME(settle_integral)
 

@@ -43,7 +43,6 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #if PID_HAS_RUN_TIME_SCALING
     if (scaling_pending(state, PID_LAYOUT_OPTIONS)) {
         if (!(state->flags & PID_FLAG_MANUAL)) {
-            state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
             return change_scaling(state, setpoint, measurement, pid_step, proportional_term, PID_LAYOUT_OPTIONS);
         }
         move_history(state, PID_LAYOUT_OPTIONS);

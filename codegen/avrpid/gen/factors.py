@@ -22,6 +22,7 @@ from avrpid.model import (
     WIDE_KERNEL_SHIFTS,
     Layout,
     PidParams,
+    Scaling,
 )
 
 #: Above this relative quantisation error a factor earns a warning.
@@ -358,18 +359,12 @@ def derive_all(configs: Sequence[Config], allow_coarse: bool = False) -> list[De
     return share_scalings(derived)
 
 
-def _features(layout: Layout) -> Layout:
-    return replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
-
-
 def share_scalings(derived: Sequence[Derived]) -> list[Derived]:
     """Controllers of features that others share with another scaling get their scaling as run-time data,
     so that they share one layout, unless the assembly kernel runs it (it needs its shifts compiled in);
     every other controller keeps its scaling compiled in, so that the C folds its shifts."""
-    scalings: dict[Layout, set[tuple[int, ...]]] = {}
+    scalings: dict[Layout, set[Scaling]] = {}
     for item in derived:
-        layout = item.layout
-        scalings.setdefault(_features(layout), set()).add(
-            (layout.sum_shift, layout.p_shift_down, layout.d_shift_down, layout.integral_shift_down))
-    return [item if len(scalings[_features(item.layout)]) == 1 or item.layout.runs_assembly_kernel
+        scalings.setdefault(item.layout.features, set()).add(item.layout.scaling)
+    return [item if len(scalings[item.layout.features]) == 1 or item.layout.runs_assembly_kernel
             else replace(item, layout=replace(item.layout, fixed_scaling=False)) for item in derived]

@@ -115,11 +115,6 @@ def run_time_layout(layout: Layout) -> Layout:
     return replace(layout, fixed_scaling=False)
 
 
-def _features(layout: Layout) -> Layout:
-    """What layouts without a fixed scaling share when their features are the same."""
-    return replace(layout, sum_shift=0, p_shift_down=0, d_shift_down=0, integral_shift_down=0, fixed_scaling=False)
-
-
 def controllers_of(derived: Sequence[Derived]) -> tuple[list[Layout], list[Controller]]:
     """The distinct layouts in order of first use, and each controller with its layout's index.
 
@@ -141,7 +136,7 @@ def controllers_of(derived: Sequence[Derived]) -> tuple[list[Layout], list[Contr
                 indices.append(layouts.index(layout))
                 continue
             shared = next((index for index, known in enumerate(layouts)
-                           if not known.fixed_scaling and _features(known) == _features(layout)), None)
+                           if not known.fixed_scaling and known.features == layout.features), None)
             if shared is None:
                 layouts.append(run_time_layout(layout))
                 shared = len(layouts) - 1
