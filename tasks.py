@@ -95,20 +95,28 @@ def cycles(c: Context, check: bool = False) -> None:
     ATmega328P -Os/-O2 and ATtiny85 -Os, each with the assembly kernel and with the portable C; the
     same loop with every feature on, as a PI, and as a PI whose integral needs 48 bits, on ATmega328P -Os
     (the last also on ATtiny85). Kernel rows also give the longest path through the kernel ("bound").
-    With --check, fail unless every build is bit-exact, the workload runs all of each kernel both ways at
-    every branch, every gated cycle budget of reports.CYCLE_BUDGETS holds (by the worst case and, where
-    there is one, by the longest path), pid_step with its helpers fits reports.SIZE_BUDGET, and every
-    gated flash floor of footprint.FLASH_FLOORS holds.
+    Then pid_params_from_gains()'s cycles on the Arduino general controller, over random points of its
+    domain, each compared with the specification.
+    With --check, fail unless every build is bit-exact (pid_params_from_gains() too), the workload runs
+    all of each kernel both ways at every branch, every gated cycle budget of reports.CYCLE_BUDGETS holds
+    (by the worst case and, where there is one, by the longest path), pid_step with its helpers fits
+    reports.SIZE_BUDGET, and every gated flash floor of footprint.FLASH_FLOORS holds.
     """
+    from avrpid.report import gains
+
     rows, text = reports.cycle_report()
     print(text)
+    gains_rows, gains_text = gains.gains_report()
+    print(gains_text)
     if check:
         from avrpid.report import footprint
 
         size_rows, _ = reports.size_report(_demo(_relative(DEFAULT_CONFIG), "-Os"))
         floor_rows, _ = footprint.floor_report()
         failures = (reports.budget_failures(rows) + reports.size_failures(size_rows)
-                    + footprint.floor_failures(floor_rows))
+                    + footprint.floor_failures(floor_rows)
+                    + [f"pid_params_from_gains on {row.target} is not bit-exact" for row in gains_rows
+                       if not row.bit_exact])
         if failures:
             raise Exit("avrpid: cycle check failed:\n  " + "\n  ".join(failures), code=1)
         print("cycle check: every build bit-exact; every kernel covered; every gated budget met "
@@ -225,12 +233,14 @@ def test(c: Context, quick: bool = False, pytest_args: str = "") -> None:
 
 @task
 def arduino(c: Context, output: str = _relative(BUILD / "arduino" / "avrpid"), compile_examples: bool = False) -> None:
-    """Package the Arduino library (1.5 format) from firmware/ into OUTPUT: library.properties with avrpid's
-    version, src/ (headers only: each sketch compiles the code with its own pid_config.h) and examples/.
+    """Package the Arduino library (1.5 format) from firmware/ into OUTPUT: library.properties and
+    library.json with avrpid's version, src/ (the general controller, and the headers with which a sketch
+    compiles its own from its pid_config.h) and examples/.
 
     With --compile-examples, also copy each example to build/arduino-examples/, generate its pid_config.h
-    there with avrpid gen, and compile it with arduino-builder for the Uno and the Mega 2560 against
-    OUTPUT's folder as the libraries folder, printing flash and RAM. `invoke setup` installs arduino-builder.
+    there with avrpid gen where it has a pid_config.toml, and compile it with arduino-builder for the Uno and
+    the Mega 2560 against OUTPUT's folder as the libraries folder, printing flash and RAM. `invoke setup`
+    installs arduino-builder.
     """
     from avrpid.targets import arduino as library
 

@@ -41,6 +41,20 @@ def test_the_fixed_point_loop_follows_the_floating_point_pid(case: accuracy.Plan
     assert result.worst_bits >= 12
 
 
+@pytest.mark.parametrize(("case", "period", "output", "change"), accuracy.retune_cases(),
+                         ids=lambda item: getattr(item, "name", None) or
+                         (f"{item[0]}..{item[1]}" if isinstance(item, tuple) else
+                          item.replace(" ", "") if isinstance(item, str) else f"T{item:g}"))
+def test_after_a_change_of_gains_the_loop_follows_the_new_gains(case: accuracy.PlantCase, period: float,
+                                                               output: tuple[int, int, int], change: str) -> None:
+    result = accuracy.retune(case, period, output, change)
+    if result is None:
+        # Only the tenfold Kp of a loop whose Kd/T is already near the int16 range is unrepresentable.
+        assert change == "Kp x0.1" and period == accuracy.PERIODS[0]
+        pytest.skip("no int16 factor holds the old gains")
+    assert abs(result.deviation) <= accuracy.TOLERANCE, result
+
+
 def test_avr221_style_byte_scaling_fails_where_the_integral_is_slow() -> None:
     """The comparison the docs make is real: with avrpid 0.1's scaling some of these loops miss the bound
     and some gains are refused."""

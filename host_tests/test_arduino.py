@@ -3,20 +3,23 @@ for the Uno and the Mega 2560, then run in simavr against avrpid.model."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import struct
 import subprocess
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pytest
 from invoke import Context, Exit
 
 import tasks
 from avrpid import __version__, model
-from avrpid.gen import cli, header
+from avrpid.gen import cli, gains_to_params, header
 from avrpid.targets import arduino, avrbuild, simavr, toolchain
 from avrpid.targets.arduino import Board
 from avrpid.targets.paths import BUILD, FIRMWARE, INCLUDE
@@ -24,6 +27,8 @@ from avrpid.targets.paths import BUILD, FIRMWARE, INCLUDE
 WORK = BUILD / "test" / "arduino"
 LIBRARIES = WORK / "libraries"
 SKETCH = arduino.EXAMPLES / "StepResponse"
+#: The sketch of the general controller: gains in setup(), nothing generated.
+GENERAL_SKETCH = arduino.EXAMPLES / "GeneralPID"
 #: library.properties keys the 1.5 format requires (url aside: the project has no public page to name).
 PROPERTIES = {"name", "version", "author", "maintainer", "sentence", "paragraph", "category", "architectures"}
 CATEGORIES = {"Display", "Communication", "Signal Input/Output", "Sensors", "Device Control", "Timing",
@@ -68,15 +73,39 @@ def test_src_holds_the_firmware_unchanged_and_nothing_arduino_would_compile_by_i
     for name, original in copies.items():
         assert (source / name).read_bytes() == original.read_bytes(), name
     own = {path.name for path in (FIRMWARE / "arduino").glob("*.h")}
-    assert {path.name for path in source.iterdir()} == set(copies) | own | {arduino.CONSTANTS_HEADER}
-    assert not [path for path in source.rglob("*") if path.suffix.lower() in (".c", ".cpp", ".s")]
+    generated = {arduino.CONSTANTS_HEADER, arduino.GENERAL_HEADER}
+    assert {path.name for path in source.iterdir()} == set(copies) | own | generated | set(arduino.GENERAL_SOURCES)
+    # Arduino compiles only the general controller's two units, and links them only where a sketch uses them.
+    compiled = {path.name for path in source.rglob("*") if path.suffix.lower() in (".c", ".cpp", ".s")}
+    assert compiled == set(arduino.GENERAL_SOURCES)
+    assert properties(library)["dot_a_linkage"] == "true"
+
+
+def test_library_json_is_platformio_s_manifest_at_the_package_version(library: Path) -> None:
+    manifest = json.loads((library / "library.json").read_text(encoding="utf-8"))
+    assert manifest["name"] == "avrpid" and manifest["version"] == __version__
+    assert manifest["frameworks"] == "arduino" and manifest["platforms"] == "atmelavr"
+    assert (library / "src" / manifest["headers"]).is_file() and manifest["build"]["libArchive"] is True
+
+
+def test_the_general_header_is_the_general_toml_s(library: Path, tmp_path: Path) -> None:
+    cli.generate(arduino.GENERAL_CONFIG, tmp_path / "general.h")
+    shipped = (library / "src" / arduino.GENERAL_HEADER).read_text(encoding="utf-8")
+    assert shipped == (tmp_path / "general.h").read_text(encoding="utf-8")
+    layout = header.read_layout(library / "src" / arduino.GENERAL_HEADER)
+    assert not layout.fixed_scaling and layout.wide_integral and layout.derivative_filter
+    assert layout.setpoint_weight_p == layout.setpoint_weight_d == "fraction"
 
 
 def test_examples_are_the_sketches_without_a_generated_header(library: Path) -> None:
-    shipped = library / "examples" / SKETCH.name
-    assert sorted(path.name for path in shipped.iterdir()) == sorted(
-        path.name for path in SKETCH.iterdir() if path.name != arduino.SKETCH_HEADER)
-    assert (shipped / arduino.SKETCH_CONFIG).is_file() and (shipped / f"{SKETCH.name}.ino").is_file()
+    for sketch in arduino.examples():
+        shipped = library / "examples" / sketch.name
+        assert sorted(path.name for path in shipped.iterdir()) == sorted(
+            path.name for path in sketch.iterdir() if path.name != arduino.SKETCH_HEADER)
+        assert (shipped / f"{sketch.name}.ino").is_file()
+    assert (library / "examples" / SKETCH.name / arduino.SKETCH_CONFIG).is_file()
+    # The general controller's sketch is the .ino alone.
+    assert [path.name for path in (library / "examples" / GENERAL_SKETCH.name).iterdir()] == ["GeneralPID.ino"]
 
 
 def test_the_constants_are_pid_h_s_own_lines_and_repeating_them_is_silent(library: Path, tmp_path: Path) -> None:
@@ -233,3 +262,55 @@ def test_invoke_arduino_without_arduino_builder_exits_2_with_the_install_command
     with pytest.raises(Exit) as raised:
         tasks.arduino(Context(), output=str(tmp_path / "libraries" / "avrpid"), compile_examples=True)
     assert raised.value.code == 2 and toolchain.ARDUINO_APT_COMMAND in str(raised.value.message)
+
+
+@pytest.fixture(scope="module", params=arduino.BOARDS, ids=lambda board: board.name)
+def general_build(request: pytest.FixtureRequest, library: Path, builder: None) -> tuple[Board, Path]:
+    board = request.param
+    sketch = WORK / "sketches" / f"general-{board.name}" / GENERAL_SKETCH.name
+    if sketch.exists():
+        shutil.rmtree(sketch)
+    shutil.copytree(GENERAL_SKETCH, sketch)
+    elf = arduino.compile_sketch(sketch / f"{GENERAL_SKETCH.name}.ino", board,
+                                 WORK / "builds" / f"general-{board.name}", [LIBRARIES], WORK / "cache")
+    return board, elf
+
+
+def sketch_gains(text: str) -> tuple[gains_to_params.PhysicalGains, float]:
+    """The gains GeneralPID.ino sets in setup(), and the Kp it changes to on the running loop."""
+    values = {name: float(value) for name, value in re.findall(r"^  gains\.(\w+) = (-?[\d.]+)f?;", text, re.MULTILINE)}
+    changed = float(re.findall(r"^      gains\.kp = ([\d.]+)f;", text, re.MULTILINE)[0])
+    single = {name: float(np.float32(value)) if "output" not in name else int(value) for name, value in values.items()}
+    return gains_to_params.PhysicalGains(**single), float(np.float32(changed))
+
+
+@pytest.mark.simavr
+def test_the_general_sketch_sets_its_gains_on_the_board_and_equals_the_model(
+        general_build: tuple[Board, Path], library: Path) -> None:
+    board, elf = general_build
+    layout = header.read_layout(library / "src" / arduino.GENERAL_HEADER)
+    gains, kp = sketch_gains((GENERAL_SKETCH / f"{GENERAL_SKETCH.name}.ino").read_text(encoding="utf-8"))
+    first = gains_to_params.params_from_gains(gains, layout)
+    second = gains_to_params.params_from_gains(replace(gains, kp=kp), layout)
+    assert first.scaling != second.scaling  # the change of Kp moves the scaling: run-time data
+    run = run_sketch(elf, board.mcu)
+    samples = list(zip(run.arrays["step_setpoints"], run.arrays["step_measurements"]))
+    controller = model.Pid(layout, first)
+    expected = []
+    for index, (setpoint, measurement) in enumerate(samples):
+        if index == len(samples) // 4:
+            controller.set_params(second)
+        expected.append(controller.step(setpoint, measurement))
+    assert run.arrays["step_outputs"] == expected
+    assert len(set(expected)) > 10 and first.output_max in expected
+    sizes = avrbuild.section_sizes(elf)
+    print(f"{board.fqbn} general controller: {sizes.flash} bytes of flash, {sizes.ram} of RAM; pid_step "
+          f"{run.cycles.minimum}..{run.cycles.maximum} cycles")
+
+
+def test_a_sketch_with_its_own_header_links_nothing_of_the_general_controller(sketch_build: SketchBuild) -> None:
+    # The library's archive was built, and none of it was pulled in: the sketch defines its own controller,
+    # and calls no pid_params_from_gains(), so that is not linked either.
+    assert (sketch_build.elf.parent / "libraries" / "avrpid" / "avrpid.a").is_file()
+    linked = set(avrbuild.symbols(sketch_build.elf))
+    assert not {"pid_params_from_gains_any_layout", "pid_params_from_gains_l0"} & linked

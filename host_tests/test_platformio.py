@@ -1,4 +1,5 @@
-"""library.json: the PlatformIO manifest compiles exactly pid.c and pid_step_avr.S and exports pid.h's folder."""
+"""library.json: the PlatformIO manifest compiles exactly pid.c, pid_gains.c and pid_step_avr.S, and exports pid.h's
+folder."""
 
 from __future__ import annotations
 
@@ -55,9 +56,9 @@ def test_source_and_include_folders_are_the_firmware_s(manifest: dict[str, Any])
     assert "flags" not in build  # pid_config.h's folder comes from the project's build_flags
 
 
-def test_the_filter_selects_exactly_pid_c_and_the_kernel(manifest: dict[str, Any]) -> None:
+def test_the_filter_selects_exactly_the_library_s_units(manifest: dict[str, Any]) -> None:
     build = manifest["build"]
-    assert platformio_sources(REPO / build["srcDir"], build["srcFilter"]) == {"pid.c", "pid_step_avr.S"}
+    assert platformio_sources(REPO / build["srcDir"], build["srcFilter"]) == {"pid.c", "pid_gains.c", "pid_step_avr.S"}
     # Without the filter PlatformIO would build every source of the folder: the filter is what narrows it.
     assert platformio_sources(REPO / build["srcDir"], "+<*>") >= {"pid.c", "pid_step_avr.S"}
 

@@ -21,6 +21,7 @@
 typedef char avrpid_implementation_h_belongs_in_a_c_file_of_the_sketch_not_in_a_cpp_or_ino_file[-1];
 #else
 #include "pid.c.inc"
+#include "pid_gains.c.inc"
 #endif
 
 #endif /* AVRPID_IMPLEMENTATION_H */

@@ -8,7 +8,8 @@
  * Each object is a separate symbol so the host finds it, and the batch size
  * (from the size of runner_outputs), with avr-nm. runner_layout chooses the
  * layout whose functions run and runner_slot the state they run on, so the
- * controllers of one firmware with several are tested as it is linked.
+ * controllers of one firmware with several are tested as it is linked. Built with RUNNER_WITH_GAINS, it
+ * also runs pid_params_from_gains() on runner_gains.
  */
 #include <stdint.h>
 
@@ -22,7 +23,8 @@ enum runner_command {
     RUNNER_RESET_INTEGRATOR = 2,
     RUNNER_SET_PARAMS = 3,
     RUNNER_SET_MANUAL = 4,
-    RUNNER_SET_AUTOMATIC = 5
+    RUNNER_SET_AUTOMATIC = 5,
+    RUNNER_PARAMS_FROM_GAINS = 6
 };
 
 volatile uint8_t runner_busy;
@@ -31,7 +33,10 @@ volatile uint8_t runner_slot;
 volatile uint8_t runner_command;
 volatile uint8_t runner_count;
 pid_params_t runner_params;
-/* What the last pid_set_params() returned. */
+#ifdef RUNNER_WITH_GAINS
+pid_gains_t runner_gains;
+#endif
+/* What the last pid_set_params() or pid_params_from_gains() returned. */
 volatile int8_t runner_status;
 int16_t runner_manual_output;
 int32_t runner_integral;
@@ -81,6 +86,11 @@ int main(void)
         } else if (runner_command == RUNNER_SET_AUTOMATIC) {
             pid_set_automatic(controller);
         }
+#ifdef RUNNER_WITH_GAINS
+        if (runner_command == RUNNER_PARAMS_FROM_GAINS) {
+            runner_status = BY_LAYOUT(pid_params_from_gains, &runner_params, &runner_gains);
+        }
+#endif
         for (i = 0; i < runner_count && i < RUNNER_BATCH; i++) {
             runner_outputs[i] = BY_LAYOUT(pid_step, controller, runner_setpoints[i], runner_measurements[i]);
         }

@@ -71,6 +71,19 @@
 /** The parameters' scaling differs from the one in force: nothing was changed. */
 #define PID_ERROR_SCALING (-1)
 
+/** What pid_params_from_gains() returns for a field it cannot take (see avrpid.gen.gains_to_params). */
+#define PID_ERROR_KP (-2)
+#define PID_ERROR_TI (-3)
+#define PID_ERROR_TD (-4)
+#define PID_ERROR_SAMPLE_PERIOD (-5)
+#define PID_ERROR_B (-6)
+#define PID_ERROR_C (-7)
+#define PID_ERROR_N (-8)
+#define PID_ERROR_TT (-9)
+#define PID_ERROR_OUTPUT (-10)
+#define PID_ERROR_MAX_I_TERM (-11)
+#define PID_ERROR_INPUT (-12)
+
 /** Values of PID_SETPOINT_WEIGHT_P (b) and PID_SETPOINT_WEIGHT_D (c) in pid_config.h. */
 #define PID_WEIGHT_ZERO 0
 #define PID_WEIGHT_ONE 1
@@ -400,12 +413,73 @@ void pid_set_automatic(pid_state_t *state);
  */
 void pid_reset_integrator(pid_state_t *state);
 
+/**
+ * A controller's physical gains, limits and structure, for pid_params_from_gains(): the standard form
+ * u = Kp·(b·r − y + 1/Ti·∫e + Td·d(c·r − y)/dt), sampled every T seconds.
+ */
+typedef struct {
+    float kp;             /**< Kp, >= 0 (a reverse-acting loop needs a reverse-acting layout). */
+    float ti;             /**< Ti in seconds; 0: no integral action. */
+    float td;             /**< Td in seconds; 0: no derivative action. */
+    float sample_period;  /**< T in seconds, >= 1e-5. */
+    float b;              /**< Setpoint weight of P, 0..1; where the layout compiles it in, that value. */
+    float c;              /**< Setpoint weight of D, likewise. */
+    float n;              /**< The derivative filter's time constant is Td/N; > 0 where the layout filters,
+                               else 0. */
+    float tt;             /**< Back-calculation's tracking time in seconds, >= T, where the layout tracks
+                               (0 stands for Ti in a PI), else 0. */
+    int16_t output_min;   /**< Lowest output, below output_max. */
+    int16_t output_max;
+    int16_t max_i_term;   /**< AVR221's MAX_I_TERM in output counts; 0: what the integral can need. */
+    int16_t input_min;    /**< The measurement's range, for b < 1; both 0: int16's. */
+    int16_t input_max;
+    uint8_t allow_coarse; /**< 1: accept a factor more than 1 % off. */
+} pid_gains_t;
+
+/**
+ * @fn pid_status_t pid_params_from_gains(pid_params_t *params, const pid_gains_t *gains)
+ * @brief Compute a controller's parameters from its physical gains, on the device: the integers
+ *        `avrpid gen` writes for the same values, bit for bit.
+ *
+ * Where the layout's scaling is run-time data it chooses the scaling as the generator does: every
+ * term's finest factor (15 significant bits) at the finest sum that the integral limits allow. Where
+ * it is fixed it quantises at the compiled scaling. The result goes to pid_init() or, bumplessly, to
+ * pid_set_params(). Integer arithmetic only: the floats are taken apart, not computed with. It is
+ * in pid_gains.c: compile that beside pid.c where a firmware calls it.
+ *
+ * **Scaling and overflow.** Every ratio is formed exactly in 224-bit integers and rounded once, half up;
+ * no intermediate result is rounded, and every shift is bounded by the bit lengths checked first.
+ *
+ * @param params Where the parameters go; untouched unless the result is PID_OK.
+ * @param gains  The gains, limits and structure.
+ * @return PID_OK, or the PID_ERROR_* that names the first field the layout cannot take.
+ */
+
+/* What pid_params_from_gains() needs to know of a layout: PID_GAIN_FEATURES_OF(k) in pid_gains.c. */
+#define PID_GAINS_INTEGRAL 0x001u
+#define PID_GAINS_DERIVATIVE 0x002u
+#define PID_GAINS_WIDE 0x004u
+#define PID_GAINS_REVERSE 0x008u
+#define PID_GAINS_B_FRACTION 0x010u
+#define PID_GAINS_B_ZERO 0x020u
+#define PID_GAINS_C_FRACTION 0x040u
+#define PID_GAINS_C_ONE 0x080u
+#define PID_GAINS_FILTER 0x100u
+#define PID_GAINS_TRACKING 0x200u
+#define PID_GAINS_FIXED_SCALING 0x400u
+
+/** The one implementation behind every layout's pid_params_from_gains(); @p scaling is the layout's where
+ *  @p features has PID_GAINS_FIXED_SCALING. */
+pid_status_t pid_params_from_gains_any_layout(pid_params_t *params, const pid_gains_t *gains, uint16_t features,
+                                              pid_scaling_t scaling);
+
 /* The layout-specific functions, declared for each layout of pid_config.h. */
 #define PID_DECLARE_LAYOUT_FUNCTIONS(k)                                                 \
     void pid_init_l##k(pid_state_t *state, const pid_params_t *params);                 \
     int16_t pid_step_l##k(pid_state_t *state, int16_t setpoint, int16_t measurement); \
     pid_status_t pid_set_params_l##k(pid_state_t *state, const pid_params_t *params);   \
-    void pid_set_manual_l##k(pid_state_t *state, int16_t output)
+    void pid_set_manual_l##k(pid_state_t *state, int16_t output);                       \
+    pid_status_t pid_params_from_gains_l##k(pid_params_t *params, const pid_gains_t *gains)
 PID_DECLARE_LAYOUT_FUNCTIONS(0);
 #if PID_LAYOUT_COUNT > 1
 PID_DECLARE_LAYOUT_FUNCTIONS(1);

@@ -38,4 +38,3 @@ void pid_set_manual(pid_state_t *state, int16_t output)
     state->special_step = pid_step_special;
     set_manual_any_layout(state, output);
 }
-

@@ -54,6 +54,7 @@
 #define pid_step pid_step_l0
 #define pid_set_params pid_set_params_l0
 #define pid_set_manual pid_set_manual_l0
+#define pid_params_from_gains pid_params_from_gains_l0
 
 /* Hand edits that the generator would have refused. */
 #if PID_L0_SUM_SHIFT < 0 || PID_L0_SUM_SHIFT > 13 || PID_L0_P_SHIFT_DOWN < 0 || PID_L0_P_SHIFT_DOWN > 30 || PID_L0_D_SHIFT_DOWN < 0 || PID_L0_D_SHIFT_DOWN > 30 || PID_L0_INTEGRAL_SHIFT_DOWN < 0 || PID_L0_INTEGRAL_SHIFT_DOWN > 32 || (PID_L0_WIDE_INTEGRAL == 0 && PID_L0_SUM_SHIFT + PID_L0_INTEGRAL_SHIFT_DOWN > 29)

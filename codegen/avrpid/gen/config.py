@@ -39,7 +39,7 @@ CONTROLLER_TABLES = ("pid", "input", "output", "anti_windup")
 
 _ALLOWED_KEYS: dict[str, set[str]] = {
     "": {"pid", "input", "output", "anti_windup", "target", "controller"},
-    "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols", "b", "c", "n", "direction"},
+    "pid": {"sample_period", "kp", "ti", "td", "ki", "kd", "ziegler_nichols", "b", "c", "n", "direction", "scaling"},
     "pid.ziegler_nichols": {"controller", "kc", "pc"},
     "input": {"min", "max"},
     "output": {"min", "max", "max_i_term"},
@@ -69,6 +69,8 @@ class Gains:
     kp: float
     ki: float  # per second (Kp/Ti)
     kd: float  # seconds (Kp·Td)
+    ti: float = 0.0  # seconds, where the gains were given as Ti (kp/ki otherwise): the exact rule uses it
+    td: float = 0.0  # seconds, where given as Td
 
     @property
     def per_sample(self) -> tuple[float, float, float]:
@@ -77,6 +79,8 @@ class Gains:
 
 
 ANTI_WINDUP_METHODS = ("clamp", "back-calculation")
+#: pid.scaling: compiled into the layout where it can be (the default), or data in the parameters.
+SCALINGS = ("fixed", "run-time")
 DIRECTIONS = ("direct", "reverse")
 
 
@@ -106,6 +110,7 @@ class Config:
     structure: Structure = Structure()
     input_range: tuple[int, int] | None = None  # measurement (and setpoint) counts; None = not given
     name: str = ""  # [controller.NAME]'s NAME; "" for a file with one controller at its top level
+    run_time_scaling: bool = False  # pid.scaling = "run-time": the scaling is data in the parameters
 
 
 def _number(table: dict[str, Any], key: str, field: str) -> float | None:
@@ -194,7 +199,7 @@ def _gains(pid: dict[str, Any]) -> tuple[Gains, str, tuple[str, str, str]]:
         kd = kp * td
     origin = ", ".join(f"{key} = {pid[key]!r}" for key in ("kp", "ti", "td", "ki", "kd") if key in pid)
     fields = ("pid.kp", "pid.ki" if "ki" in pid else "pid.ti", "pid.kd" if "kd" in pid else "pid.td")
-    return Gains(period, kp, ki, kd), origin, fields
+    return Gains(period, kp, ki, kd, ti, td), origin, fields
 
 
 def _ziegler_nichols(table: dict[str, Any], period: float) -> tuple[Gains, str]:
@@ -212,10 +217,11 @@ def _ziegler_nichols(table: dict[str, Any], period: float) -> tuple[Gains, str]:
         raise ConfigError("pid.ziegler_nichols.pc", "give the ultimate period Pc in seconds, a number > 0")
     kp_ratio, ti_ratio, td_ratio = ZIEGLER_NICHOLS[controller]
     kp = kp_ratio * kc
-    ki = kp / (ti_ratio * pc) if ti_ratio else 0.0
-    kd = kp * td_ratio * pc
+    ti, td = ti_ratio * pc, td_ratio * pc
+    ki = kp / ti if ti_ratio else 0.0
+    kd = kp * td
     origin = f"Ziegler-Nichols {controller}, Kc = {kc:g}, Pc = {pc:g} s (AVR221 Table 2-1)"
-    return Gains(period, kp, ki, kd), origin
+    return Gains(period, kp, ki, kd, ti, td), origin
 
 
 def _input(table: dict[str, Any]) -> tuple[int, int] | None:
@@ -360,7 +366,13 @@ def _controller(document: dict[str, Any], source: str, name: str, target: dict[s
     structure = _structure(document, gains)
     input_range = _input(document.get("input", {}))
     mcu, f_cpu = _target(target)
-    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu, structure, input_range, name)
+    scaling = document["pid"].get("scaling", "fixed")
+    if scaling not in SCALINGS:
+        raise ConfigError("pid.scaling", f"must be \"fixed\" or \"run-time\" (got {scaling!r}); run-time makes the "
+                          "scaling data in the parameters, so that pid_set_params() and pid_params_from_gains() "
+                          "can change it")
+    return Config(source, gains, origin, fields, low, high, max_i_term, mcu, f_cpu, structure, input_range, name,
+                  scaling == "run-time")
 
 
 def controllers_from_document(document: dict[str, Any], source: str) -> tuple[Config, ...]:

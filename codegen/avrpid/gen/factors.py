@@ -9,8 +9,10 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from fractions import Fraction
 from typing import Any
 
+from avrpid.gen import gains_to_params
 from avrpid.gen.config import INT16_MAX, INT16_MIN, Config, ConfigError
 from avrpid.model import (
     BYTE_SHIFTS,
@@ -310,6 +312,100 @@ def _structure_factors(config: Config, p: Factor, d: Factor) -> tuple[list[Facto
     return factors, warnings
 
 
+def exact_gains(config: Config, allow_coarse: bool = False) -> gains_to_params.ExactGains:
+    """The configuration's gains as the exact rationals of its values, for the exact rule."""
+    gains, structure = config.gains, config.structure
+    kp, period = Fraction(gains.kp), Fraction(gains.sample_period)
+    ki_t = kp * period / Fraction(gains.ti) if gains.ti else Fraction(gains.ki) * period
+    kd_t = kp * Fraction(gains.td) / period if gains.td else Fraction(gains.kd) / period
+    filter_step = None
+    if structure.filter_ratio is not None:
+        td = Fraction(gains.td) if gains.td else Fraction(gains.kd) / kp
+        time_n = period * Fraction(structure.filter_ratio)
+        filter_step = time_n / (time_n + td)
+    tracking_step = None if structure.tracking_time is None else period / Fraction(structure.tracking_time)
+    return gains_to_params.ExactGains(
+        kp, ki_t, kd_t, Fraction(structure.setpoint_weight_p), Fraction(structure.setpoint_weight_d), filter_step,
+        tracking_step, config.output_min, config.output_max, config.max_i_term,
+        config.input_range or (INT16_MIN, INT16_MAX), structure.reverse, allow_coarse)
+
+
+def _config_field(config: Config, field: str) -> str:
+    """The configuration key behind a pid_gains_t field."""
+    terms = dict(zip(("kp", "ti", "td"), config.term_fields))
+    return terms.get(field) or {
+        "sample_period": "pid.sample_period", "b": "pid.b", "c": "pid.c", "n": "pid.n",
+        "tt": "anti_windup.tt", "output_min": "output.min", "max_i_term": "output.max_i_term",
+        "input_min": "input.min"}[field]
+
+
+def derive_run_time(config: Config, features: Layout, allow_coarse: bool = False,
+                    warnings: Sequence[str] = ()) -> Derived:
+    """Quantise ``config`` for a layout with these features whose scaling is run-time data, by the exact rule
+    that pid_params_from_gains() computes on the device (avrpid.gen.gains_to_params)."""
+    layout = replace(features, fixed_scaling=False)
+    try:
+        params = gains_to_params.params_from_exact(exact_gains(config, allow_coarse=True), layout)
+    except gains_to_params.GainsError as error:
+        raise ConfigError(_config_field(config, error.field), str(error).split(": ", 1)[1]) from None
+    scaling = params.scaling
+    assert scaling is not None
+    layout = replace(layout, sum_shift=scaling.sum_shift, p_shift_down=scaling.p_shift_down,
+                     d_shift_down=scaling.d_shift_down, integral_shift_down=scaling.integral_shift_down)
+    exact = exact_gains(config)
+    terms = [Factor(name, float(gain), scaling.sum_shift + down, value) for name, gain, down, value in zip(
+        "PID", (exact.kp, exact.ki_t, exact.kd_t),
+        (scaling.p_shift_down, scaling.integral_shift_down, scaling.d_shift_down),
+        (params.p_factor, params.i_factor, params.d_factor))]
+    coarse = [(field, f"{factor.name} factor {factor.exact:.6g} quantised to {factor.value} "
+                      f"({100 * factor.relative_error:+.2f} %), the finest int16 factor the integral limits allow")
+              for factor, field in zip(terms, config.term_fields)
+              if factor.physical and abs(factor.value - factor.exact) > 0.01 * factor.exact]
+    if coarse and not allow_coarse:
+        field, problem = coarse[0]
+        raise ConfigError(field, f"{problem}; the loop would not behave as designed: change this gain or the "
+                          "output range, or pass --allow-coarse to accept it")
+    extra = []
+    if layout.setpoint_weight_p == "fraction":
+        extra.append(Factor("Pb", float(exact.b) * terms[0].quantised, terms[0].shift, params.p_setpoint_factor))
+    if layout.setpoint_weight_d == "fraction":
+        extra.append(Factor("Dc", float(exact.c) * terms[2].quantised, terms[2].shift, params.d_setpoint_factor))
+    if layout.derivative_filter:
+        extra.append(Factor("filter", float(exact.filter_step or 0), 16, params.filter_factor))
+    if layout.back_calculation:
+        extra.append(Factor("tracking", float(min(exact.tracking_step or 0, Fraction(1))), 16,
+                            params.tracking_factor))
+    shift = scaling.sum_shift if layout.wide_integral else scaling.integral_shift
+    limits = params.integral_min >> shift, params.integral_max >> shift
+    warnings = [*(f"{field}: {problem}; accepted by --allow-coarse" for field, problem in coarse),
+                *(warning for warning in warnings if "quantised to" not in warning)]
+    return Derived(config, layout, (*terms, *extra), limits, tuple(warnings))
+
+
+def _period_warnings(config: Config) -> list[str]:
+    if config.gains.ki and config.gains.kp / config.gains.ki < config.gains.sample_period:
+        ti = config.gains.kp / config.gains.ki
+        return [f"{config.term_fields[1]}: Ti = {ti:.3g} s is below the sample period "
+                f"{config.gains.sample_period:g} s, so the integral moves more than the P term in one "
+                "sample and the loop will likely ring; use Ti >= T"]
+    return []
+
+
+def _run_time_features(config: Config) -> Layout:
+    """The features of a controller whose scaling is run-time data: a 64-bit integral only where a 32-bit
+    one would make its I factor coarser than its finest."""
+    narrow = Layout(**_structure(config), fixed_scaling=False)
+    gains = exact_gains(config, allow_coarse=True)
+    try:
+        low, high = gains_to_params.integral_limits(gains)
+        scaling = gains_to_params.choose_scaling(gains, max(-low, high, 1), wide=False)
+    except gains_to_params.GainsError:
+        return narrow  # derive_run_time() reports it
+    if gains.ki_t and scaling.integral_shift_down < gains_to_params.finest_exponent(gains.ki_t) - scaling.sum_shift:
+        return replace(narrow, wide_integral=True)
+    return narrow
+
+
 def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False,
            min_bits: int = MIN_SIGNIFICANT_BITS, shared: Sequence[Layout] = ()) -> Derived:
     """Quantise ``config``; raises ConfigError for values the firmware cannot represent.
@@ -317,6 +413,8 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     A factor that misses its gain by more than WARN_RELATIVE_ERROR is an error unless ``allow_coarse``,
     which makes it a warning.
     """
+    if config.run_time_scaling and not kernel_only:
+        return derive_run_time(config, _run_time_features(config), allow_coarse, _period_warnings(config))
     integral_limits = _integral_limits(config)
     scaling = choose_scaling(config, integral_limits, kernel_only, min_bits, shared)
     layout = replace(scaling.layout, **_structure(config))
@@ -335,11 +433,7 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
         raise ConfigError(field, f"{problem}; the loop would not behave as designed: change this gain or the "
                           "output range, or pass --allow-coarse to accept it")
     warnings = [f"{field}: {problem}; accepted by --allow-coarse" for field, problem in coarse] + warnings
-    if config.gains.ki and config.gains.kp / config.gains.ki < config.gains.sample_period:
-        ti = config.gains.kp / config.gains.ki
-        warnings.append(f"{config.term_fields[1]}: Ti = {ti:.3g} s is below the sample period "
-                        f"{config.gains.sample_period:g} s, so the integral moves more than the P term in one "
-                        "sample and the loop will likely ring; use Ti >= T")
+    warnings += _period_warnings(config)
     return Derived(config, layout, (p, i, d, *extra), integral_limits, tuple(warnings))
 
 
@@ -356,15 +450,16 @@ def derive_all(configs: Sequence[Config], allow_coarse: bool = False) -> list[De
         if prefix:
             item = replace(item, warnings=tuple(f"{prefix}.{warning}" for warning in item.warnings))
         derived.append(item)
-    return share_scalings(derived)
+    return share_scalings(derived, allow_coarse)
 
 
-def share_scalings(derived: Sequence[Derived]) -> list[Derived]:
+def share_scalings(derived: Sequence[Derived], allow_coarse: bool = False) -> list[Derived]:
     """Controllers of features that others share with another scaling get their scaling as run-time data,
     so that they share one layout, unless the assembly kernel runs it (it needs its shifts compiled in);
     every other controller keeps its scaling compiled in, so that the C folds its shifts."""
     scalings: dict[Layout, set[Scaling]] = {}
     for item in derived:
         scalings.setdefault(item.layout.features, set()).add(item.layout.scaling)
-    return [item if len(scalings[item.layout.features]) == 1 or item.layout.runs_assembly_kernel
-            else replace(item, layout=replace(item.layout, fixed_scaling=False)) for item in derived]
+    return [item if not item.layout.fixed_scaling or len(scalings[item.layout.features]) == 1
+            or item.layout.runs_assembly_kernel
+            else derive_run_time(item.config, item.layout.features, allow_coarse, item.warnings) for item in derived]

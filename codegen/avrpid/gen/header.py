@@ -243,7 +243,7 @@ def params_initialiser(controller: Controller, layouts: Sequence[Layout]) -> str
 
 
 #: The functions that exist once per layout, pid_<name>_l<k>() (pid.h's PID_DECLARE_LAYOUT_FUNCTIONS).
-LAYOUT_FUNCTIONS = ("init", "step", "set_params", "set_manual")
+LAYOUT_FUNCTIONS = ("init", "step", "set_params", "set_manual", "params_from_gains")
 
 
 def _functions(controller: Controller) -> list[tuple[str, str]]:

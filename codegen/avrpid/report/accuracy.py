@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import functools
 import math
+import textwrap
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from avrpid import model
 from avrpid.gen import config, factors, header
 from avrpid.sim import batch, plants
 from avrpid.sim import simulation as sim
@@ -98,6 +100,88 @@ def run(case: PlantCase, period: float, output: tuple[int, int, int], before: bo
                   worst)
 
 
+#: Changes of gains on the running loop: the old gains are the case's with Kp and Ti times these, so the
+#: change to the case's own gains is Kp ×10, Kp ×0.1 and Ti ×100.
+RETUNES = {"Kp x10": (0.1, 1.0), "Kp x0.1": (10.0, 1.0), "Ti x100": (1.0, 0.01)}
+
+
+@dataclass(frozen=True)
+class RetuneResult:
+    plant: str
+    period: float
+    output_range: tuple[int, int]
+    change: str
+    fixed_iae: float  # from the change on
+    ideal_iae: float
+
+    @property
+    def deviation(self) -> float:
+        return self.fixed_iae / self.ideal_iae - 1
+
+
+def _scaled_gains(gains: str, kp_factor: float, ti_factor: float) -> str:
+    lines = []
+    for line in gains.splitlines():
+        key, value = (part.strip() for part in line.split("="))
+        factor = {"kp": kp_factor, "ti": ti_factor}.get(key, 1.0)
+        lines.append(f"{key} = {float(value) * factor!r}")
+    return "\n".join(lines)
+
+
+@functools.cache
+def retune(case: PlantCase, period: float, output: tuple[int, int, int], change: str) -> RetuneResult | None:
+    """The loop with the old gains of ``change`` until halfway, when the setpoint steps to half and the case's
+    own gains take over through pid_set_params(): the IAE from the change on, in fixed point (run-time scaling,
+    the scaling changing with the gains) and in floating point from the same state.
+
+    The reference replays the fixed-point loop's outputs up to and including the step of the change (which
+    outputs the old gains' value), so that the plant is in the same state; the floating-point PID with the new
+    gains then starts from the model's integral, filter state and inputs at that step. None where no int16
+    factor holds the old gains (Kp ×10 with Kd/T already beyond 3276 per count)."""
+    low, high, step = output
+    old_case = PlantCase(case.name, case.plant, _scaled_gains(case.gains, *RETUNES[change]))
+    texts = [configuration(item, period, low, high).replace("[output]", 'scaling = "run-time"\n[output]')
+             for item in (old_case, case)]
+    configs = [config.parse(text, case.name) for text in texts]
+    features = factors.Layout(**factors._structure(configs[1]), wide_integral=True, fixed_scaling=False).features
+    try:
+        old, new = (factors.derive_run_time(item, features) for item in configs)
+    except config.ConfigError:
+        return None
+    slug = f"retune_{case.name.replace(' ', '_')}_{period:g}_{low}_{high}"
+    config_header = BUILD / "accuracy" / slug / "pid_config.h"
+    header.write_if_changed(config_header, header.render([new], texts[1]), create_directory=True)
+    count = round(DURATION / period)
+    at = count // 2
+    setpoints = [step] * at + [step // 2] * (count - at)
+    fixed = batch.run(batch.build(config_header), old.params, case.sampled(period), setpoints,
+                      change=(at, new.params))
+    # The model through the step of the change, on the fixed loop's measurements: its state there.
+    state = model.Pid(new.layout, old.params)
+    for index in range(at + 1):
+        if index == at:
+            state.set_params(new.params)
+        measured = sim.measurement_of(fixed.outputs[index])
+        if state.step(setpoints[index], measured) != fixed.controls[index]:
+            raise AssertionError(f"{slug}: the batch loop and the model differ at sample {index}")
+    scaling = state.scaling
+    controller = replace(sim.ideal_controller(new), integral=state.integral / 2.0**scaling.integral_shift,
+                         derivative=state.derivative / 2.0**(scaling.sum_shift + model.FILTER_FRACTION_BITS),
+                         last=(float(setpoints[at]), float(sim.measurement_of(fixed.outputs[at]))),
+                         saturation=state.saturation)
+    samples = 0
+
+    def reference(setpoint: int, measurement: int) -> float:
+        nonlocal samples
+        samples += 1
+        if samples <= at + 1:
+            return fixed.controls[samples - 1]
+        return math.floor(controller.step(setpoint, measurement) + 0.5)
+
+    ideal = sim.closed_loop(reference, case.sampled(period), [float(value) for value in setpoints], quantise=True)
+    return RetuneResult(case.name, period, (low, high), change, fixed.metrics(at).iae, ideal.metrics(at).iae)
+
+
 def cases() -> list[tuple[PlantCase, float, tuple[int, int, int]]]:
     return [(case, period, output) for case in PLANTS for period in PERIODS for output in RANGES]
 
@@ -138,6 +222,26 @@ def summary() -> str:
             "gains ([how it is measured](docs/accuracy.md)).")
 
 
+def retune_cases() -> list[tuple[PlantCase, float, tuple[int, int, int], str]]:
+    return [(*item, change) for item in cases() for change in RETUNES]
+
+
+def retune_paragraph() -> str:
+    results = [retune(*item) for item in retune_cases()]
+    held = [result for result in results if result is not None]
+    worst = max(held, key=lambda result: abs(result.deviation))
+    return textwrap.fill(
+        f"**Gains changed on the running loop.** Each loop also runs with other gains for the first half "
+        f"({', '.join(RETUNES)}: the old gains are the case's with Kp or Ti scaled the other way), and then "
+        f"takes the case's own through `pid_set_params()` at a setpoint step to half, the scaling changing "
+        f"with the gains (`scaling = \"run-time\"`). The reference replays the fixed-point loop up to the "
+        f"step of the change and then runs the floating-point PID with the new gains from the model's state "
+        f"there. Over the {len(held)} changes, the IAE from the change on stays within "
+        f"{100 * abs(worst.deviation):.2f} % of the reference (bound {100 * TOLERANCE:g} %; the worst: "
+        f"{worst.plant}, T/τ = {worst.period:g}, {worst.change}); in {len(results) - len(held)} more, no int16 "
+        f"factor holds the old gains.", width=104, break_on_hyphens=False)
+
+
 def page(progress: Callable[[str], None] | None = None) -> str:
     """docs/accuracy.md."""
     plant_lines = "\n".join(f"- **{case.name}:** `{case.plant.replace(chr(10), ', ')}`; gains "
@@ -163,6 +267,8 @@ integral, 10 significant bits), which refused some of these gains outright.
 The plants and gains (plant-file format; [pid] keys):
 
 {plant_lines}
+
+{retune_paragraph()}
 
 Every factor of these loops is exact or keeps at least 12 significant bits. Where a term needs it, the
 generator shifts its product by any number of bits and keeps the integral in 64 bits

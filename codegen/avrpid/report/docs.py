@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from avrpid.gen import config as config_module
-from avrpid.report import footprint, pil_report, reports
+from avrpid.report import footprint, gains, pil_report, reports
 from avrpid.report.footprint import FloorRow, FootprintRow
+from avrpid.report.gains import GainsRow
 from avrpid.report.reports import Anchor, CycleRow, SizeRow
 from avrpid.sim import vectors
 from avrpid.targets import avrbuild
@@ -59,12 +60,13 @@ class MissingMeasurements(RuntimeError):
 
 
 def measure(progress: TextIO | None = sys.stderr) -> None:
-    """Write cycles.json, size.json, floor.json, footprint.json and pil.json (every default scenario) with the
-    tasks' report functions."""
+    """Write cycles.json, size.json, floor.json, footprint.json, gains.json and pil.json (every default
+    scenario) with the tasks' report functions."""
     reports.cycle_report()
     reports.size_report(_demo())
     footprint.floor_report()
     footprint.footprint_report()
+    gains.gains_report()
     pil_report.write_json(pil_report.run_all(pil_report.default_scenarios(), progress))
 
 
@@ -84,6 +86,7 @@ class Measurements:
     sizes: list[SizeRow]
     floors: list[FloorRow]
     footprints: list[FootprintRow]
+    gains: list[GainsRow]
     pil: list[dict[str, Any]]
 
 
@@ -102,7 +105,8 @@ def _json(path: Path) -> list[dict[str, Any]]:
 def load(directory: Path = REPORTS) -> Measurements:
     measurements = Measurements(_rows(directory / "cycles.json", CycleRow), _rows(directory / "size.json", SizeRow),
                                 _rows(directory / "floor.json", FloorRow),
-                                _rows(directory / "footprint.json", FootprintRow), _json(directory / "pil.json"))
+                                _rows(directory / "footprint.json", FootprintRow),
+                                _rows(directory / "gains.json", GainsRow), _json(directory / "pil.json"))
     scenarios = {entry["scenario"] for entry in measurements.pil}
     expected = {path.stem for path in pil_report.default_scenarios()}
     if scenarios != expected:
@@ -250,6 +254,18 @@ def floor_table(measurements: Measurements) -> str:
     return _table(["firmware", "calls", "flash bytes added", "budget"], rows)
 
 
+def gains_table(measurements: Measurements) -> str:
+    rows = [[_build(row.target), str(row.points), str(row.accepted), _span(row.minimum, row.maximum),
+             f"{row.mean:.0f}", str(row.refused_maximum), "yes" if row.bit_exact else "**no**"]
+            for row in measurements.gains]
+    return _table(["build", "points", "accepted", "cycles", "mean", "longest refusal, cycles", "bit-exact"], rows)
+
+
+def _gains_flash(measurements: Measurements) -> str:
+    row = next(row for row in measurements.floors if "params_from_gains" in row.calls)
+    return f"{row.flash} bytes (budget {row.budget}: {'met' if row.met else 'not met'})"
+
+
 def footprint_table(measurements: Measurements) -> str:
     rows = [[row.firmware, str(row.controllers), str(row.layouts), str(row.code), str(row.separately),
              f"{row.library_data} + {row.states}"] for row in measurements.footprints]
@@ -345,6 +361,19 @@ firmware that calls neither links none of it. The filtered PID is
 
 {floor_table}
 
+## Gains on the device
+
+`pid_params_from_gains` ([`pid_gains.c`](../firmware/src/pid_gains.c)) on the Arduino library's general
+controller ([`general.toml`](../firmware/arduino/general.toml)), over {gains_points} random points of its
+domain (`vectors.random_gains`: periods from 10 µs to 10 s, gains over nine decades, every weight, the
+smallest floats, limits and input ranges, and now and then a bad field), each result compared with the
+specification: cycles per accepted call, first instruction through `ret`, and the longest refusal. It
+forms every ratio exactly in 224-bit integers, a bit at a time, so its cost is setup-time cost: at
+16 MHz the longest call takes {gains_ms} ms. Its flash, beyond `pid_init` and `pid_step`:
+{gains_flash}.
+
+{gains_table}
+
 ## Several controllers
 
 A program that calls every function of each controller, on the {footprint_target}
@@ -438,6 +467,8 @@ def render(measurements: Measurements | None = None) -> Documents:
         size_table=size_table(measurements), floor_table=floor_table(measurements),
         footprint_target=_build(footprint.TARGET.flags),
         footprint_table=footprint_table(measurements), pil_table=pil_table(measurements),
+        gains_table=gains_table(measurements), gains_points=gains.POINTS, gains_flash=_gains_flash(measurements),
+        gains_ms=f"{max(row.maximum for row in measurements.gains) / 16_000:.0f}",
         quadcopter=footprint.quadcopter_cell(measurements.footprints, "×"))
     return Documents(performance, _headline(measurements))
 

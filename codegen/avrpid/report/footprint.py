@@ -20,6 +20,8 @@ from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, DEFAULT_CONFIG, FIR
 CASCADE = FIRMWARE / "scenarios" / "cascade" / "motor.toml"
 SLOW_INTEGRAL = FIRMWARE / "config" / "slow_integral.toml"
 FILTERED = FIRMWARE / "config" / "filtered.toml"
+#: The Arduino library's general controller, whose sketches set their gains with pid_params_from_gains().
+GENERAL = FIRMWARE / "arduino" / "general.toml"
 QUADCOPTER = FIRMWARE / "config" / "quadcopter.toml"
 #: What the six loops may link, in multiples of what the roll-rate PID links alone: reported, not gated.
 QUADCOPTER_BUDGET = 1.5
@@ -170,6 +172,8 @@ class FlashFloor:
     calls: tuple[str, ...]  # the functions, by their plain names without pid_
     budget: int
     gated: bool  # False: reported beside the measurement (met or NOT met), not enforced
+    #: What the flash is counted against: the program calling these (None: the program without avrpid).
+    baseline: tuple[str, ...] | None = None
 
 
 #: What a firmware links for the functions it calls, libgcc's helpers, avr-libc's start-up and the
@@ -181,6 +185,8 @@ FLASH_FLOORS = (
                ("init", "step", "set_manual", "set_automatic", "set_params"), 1000, False),
     FlashFloor("filtered PID: init + step + reset_integrator", FILTERED, ("init", "step", "reset_integrator"),
                1200, False),
+    FlashFloor("Arduino general controller: pid_params_from_gains beyond init + step", GENERAL,
+               ("init", "step", "params_from_gains"), 1500, False, ("init", "step")),
 )
 
 
@@ -211,11 +217,16 @@ def floor_program(calls: tuple[str, ...] | None) -> str:
         "set_automatic": "            pid_set_automatic(&program_state);",
         "set_params": "            pid_set_params(&program_state, &program_params);",
         "reset_integrator": "            pid_reset_integrator(&program_state);",
+        # Gains the program never sets, so the call cannot be folded away.
+        "params_from_gains": "            if (pid_params_from_gains(&program_new_params, &program_gains) == PID_OK) {\n"
+                             "                pid_init(&program_state, &program_new_params);\n            }",
     }
     occasional = [body[call] for call in calls if call not in ("init", "step")]
     return "\n".join([
         '#include "pid.h"', *lines[1:], "static pid_state_t program_state;",
-        "static const pid_params_t program_params = PID_PARAMS_INIT;", "", "int main(void)", "{", body["init"],
+        "static const pid_params_t program_params = PID_PARAMS_INIT;",
+        *(["static pid_gains_t program_gains;", "static pid_params_t program_new_params;"]
+          if "params_from_gains" in calls else []), "", "int main(void)", "{", body["init"],
         "    for (;;) {", body["step"], *(["        if (program_input == 1) {", *occasional, "        }"]
                                          if occasional else []), "    }", "}", ""])
 
@@ -227,7 +238,7 @@ def measure_floor(floor: FlashFloor, target: Target = TARGET) -> FloorRow:
     header.write_if_changed(directory / "pid_config.h", header.render(derived, floor.config.name),
                             create_directory=True)
     flash = {}
-    for name, calls in (("calls", floor.calls), ("bare", None)):
+    for name, calls in (("calls", floor.calls), ("bare", floor.baseline)):
         source = directory / f"program_{name}.c"
         header.write_if_changed(source, floor_program(calls), create_directory=True)
         sources = [*AVR_LIBRARY_SOURCES, source] if calls is not None else [source]

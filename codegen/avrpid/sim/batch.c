@@ -40,6 +40,13 @@ static int16_t measurement_of(const avrpid_plant_t *plant, double output)
 int avrpid_batch_run(pid_state_t *state, const avrpid_plant_t *plant, const int16_t *setpoints,
                      const double *load, size_t count, double *outputs, int16_t *controls)
 {
+    return avrpid_batch_run_changing(state, plant, setpoints, load, count, NULL, 0, outputs, controls);
+}
+
+int avrpid_batch_run_changing(pid_state_t *state, const avrpid_plant_t *plant, const int16_t *setpoints,
+                              const double *load, size_t count, const pid_params_t *change, size_t change_at,
+                              double *outputs, int16_t *controls)
+{
     double x[AVRPID_BATCH_MAX_STATES] = {0.0};
     double pipeline[AVRPID_BATCH_MAX_DEAD_TIME];
     int head = 0;
@@ -52,7 +59,12 @@ int avrpid_batch_run(pid_state_t *state, const avrpid_plant_t *plant, const int1
     memset(pipeline, 0, sizeof pipeline);
     for (n = 0; n < count; n++) {
         double output = plant_output(plant, x);
-        int16_t control = pid_step_l0(state, setpoints[n], measurement_of(plant, output));
+        int16_t control;
+
+        if (change != NULL && n == change_at) {
+            (void)pid_set_params_l0(state, change);
+        }
+        control = pid_step_l0(state, setpoints[n], measurement_of(plant, output));
         double applied = (double)control + (load != NULL ? load[n] : 0.0);
         double next[AVRPID_BATCH_MAX_STATES];
         int i;

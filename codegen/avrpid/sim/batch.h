@@ -27,4 +27,9 @@ typedef struct {
 int avrpid_batch_run(pid_state_t *state, const avrpid_plant_t *plant, const int16_t *setpoints,
                      const double *load, size_t count, double *outputs, int16_t *controls);
 
+/* The same, with pid_set_params(change) just before sample change_at (no change where change is NULL). */
+int avrpid_batch_run_changing(pid_state_t *state, const avrpid_plant_t *plant, const int16_t *setpoints,
+                              const double *load, size_t count, const pid_params_t *change, size_t change_at,
+                              double *outputs, int16_t *controls);
+
 #endif

@@ -41,7 +41,8 @@ class BatchRun:
 
     def __init__(self, module: ModuleType, params: PidParams, plant: sim.LinearPlant, setpoints: list[int],
                  load: list[float] | None = None,
-                 measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX)) -> None:
+                 measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX),
+                 change: tuple[int, PidParams] | None = None) -> None:
         ffi, self._lib = module.ffi, module.lib
         self._plant = plant
         states = len(plant.a)
@@ -55,6 +56,11 @@ class BatchRun:
         self._description.dead_time_samples = plant.dead_time_samples
         self._description.measurement_min, self._description.measurement_max = measurement_limits
         self._params = ffi.new("pid_params_t *", params_values(params, layouts_of(module)))
+        # pid_set_params(new) just before sample `at`, as a firmware changes gains on the running loop.
+        self._change_at, self._change = 0, ffi.NULL
+        if change is not None:
+            self._change_at, self._change = change[0], ffi.new("pid_params_t *",
+                                                                params_values(change[1], layouts_of(module)))
         self._state = ffi.new("pid_state_t *")
         self.count = len(setpoints)
         self._setpoints = ffi.new("int16_t[]", setpoints)
@@ -64,8 +70,9 @@ class BatchRun:
 
     def execute(self) -> None:
         self._lib.pid_init_l0(self._state, self._params)
-        if self._lib.avrpid_batch_run(self._state, self._description, self._setpoints, self._load, self.count,
-                                      self.outputs, self.controls):
+        if self._lib.avrpid_batch_run_changing(self._state, self._description, self._setpoints, self._load,
+                                               self.count, self._change, self._change_at, self.outputs,
+                                               self.controls):
             raise ValueError(f"plant {self._plant.name!r} exceeds what the batch simulator holds")
 
     def trajectory(self) -> sim.Trajectory:
@@ -74,9 +81,10 @@ class BatchRun:
 
 
 def run(module: ModuleType, params: PidParams, plant: sim.LinearPlant, setpoints: list[int],
-        load: list[float] | None = None, measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX)
-        ) -> sim.Trajectory:
-    """What simulation.closed_loop gives for a HostPid with ``params``, computed in C."""
-    simulation = BatchRun(module, params, plant, setpoints, load, measurement_limits)
+        load: list[float] | None = None, measurement_limits: tuple[int, int] = (sim.INT16_MIN, sim.INT16_MAX),
+        change: tuple[int, PidParams] | None = None) -> sim.Trajectory:
+    """What simulation.closed_loop gives for a HostPid with ``params``, computed in C; ``change`` = (n, new):
+    pid_set_params(new) just before sample n."""
+    simulation = BatchRun(module, params, plant, setpoints, load, measurement_limits, change)
     simulation.execute()
     return simulation.trajectory()

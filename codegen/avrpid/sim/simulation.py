@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 Matrix = list[list[float]]
@@ -208,6 +208,17 @@ class FloatPid:
             self.integral = max(self.integral_min, min(self.integral_max, self.integral
                                                        + min(1.0, period / self.tracking_time) * (output - total)))
         return output
+
+
+    def retuned(self, new: FloatPid, setpoint: float, measurement: float) -> FloatPid:
+        """``new``'s gains with this controller's state, after a step at these inputs with the old gains: the
+        integral takes over the change of the P term there, within the new limits, as pid_set_params() does."""
+        sign = -1.0 if self.reverse else 1.0
+        old_p = sign * self.kp * (self.setpoint_weight_p * setpoint - measurement)
+        new_p = sign * new.kp * (new.setpoint_weight_p * setpoint - measurement)
+        integral = max(new.integral_min, min(new.integral_max, self.integral + old_p - new_p))
+        return replace(new, integral=integral, derivative=self.derivative, last=self.last,
+                       saturation=self.saturation)
 
 
 Controller = Callable[[int, int], float]

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import math
 import random
+import struct
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
+from avrpid.gen.gains_to_params import PhysicalGains
 from avrpid.model import (
     INTEGRAL_LIMIT,
     INTEGRAL_SHIFT_DOWN_MAX,
     SUM_SHIFT_MAX,
     TERM_SHIFT_MAX,
     UNIT_FRACTION_MAX,
+    Layout,
     PidParams,
     Scaling,
 )
@@ -126,3 +130,56 @@ def cycle_workload() -> Iterator[tuple[GainSet, list[Sample]]]:
     """What the cycle report times: every gain set over the corners and a random stretch."""
     for index, gain_set in enumerate(GAIN_SETS):
         yield gain_set, corner_samples() + random_samples(seed=index, count=256)
+
+
+# --- gains for pid_params_from_gains() -------------------------------------------------------------------
+
+
+def single(value: float) -> float:
+    """The nearest single float, as the device holds ``value``."""
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
+def single_gains(gains: PhysicalGains) -> PhysicalGains:
+    """The gains as the device holds them: every float field a single float, whose exact value the
+    specification then gets."""
+    return replace(gains, **{field.name: single(getattr(gains, field.name)) for field in fields(gains)
+                             if isinstance(getattr(gains, field.name), float)})
+
+
+def _log_uniform(rng: random.Random, low: float, high: float) -> float:
+    return math.exp(rng.uniform(math.log(low), math.log(high)))
+
+
+#: Values a field may be spoiled with, beside the domain's own edges.
+BAD_GAIN_VALUES = (-1.0, -1e-30, math.nan, math.inf, -math.inf, 1.5, 1e-6, 0.0)
+
+
+def random_gains(rng: random.Random, layout: Layout) -> PhysicalGains:
+    """A point of the domain that pid_params_from_gains() takes for ``layout``: periods from 10 µs to 10 s,
+    gains over nine decades, every weight the layout allows (the smallest floats too), limits, max_i_term
+    and input ranges, near their edges now and then, and sometimes one bad field."""
+    period = rng.choice([_log_uniform(rng, 1e-5, 10.0)] * 8 + [single(1e-5), 1.0000000656873453e-05, 10.0])
+    kp = 0.0 if rng.random() < 0.03 else _log_uniform(rng, 1e-4, 3e4)
+    ti = _log_uniform(rng, period / 4, period * 1e5) if layout.integral_action and rng.random() > 0.1 else 0.0
+    td = _log_uniform(rng, period / 100, period * 100) if layout.derivative_action and rng.random() > 0.1 else 0.0
+    weights = {"zero": [0.0], "one": [1.0], "fraction": [0.0, 1.0, rng.random(), rng.random(), 1 - 2**-24,
+                                                         2.0**-149, rng.random() * 1e-6]}
+    b = rng.choice(weights[layout.setpoint_weight_p])
+    c = rng.choice(weights[layout.setpoint_weight_d])
+    n = _log_uniform(rng, 0.1, 1e3) if layout.derivative_filter else 0.0
+    tt = 0.0
+    if layout.back_calculation and (td or not ti or rng.random() < 0.5):
+        tt = _log_uniform(rng, period, period * 1e4)
+    low = rng.choice([INT16_MIN, -INT16_MAX, -1000, 0, rng.randint(INT16_MIN, 32000)])
+    high = max(low + 1, rng.choice([INT16_MAX, 1023, 1000, rng.randint(low + 1, INT16_MAX)]))
+    max_i_term = rng.choice([0, 0, rng.randint(1, INT16_MAX), 1, INT16_MAX])
+    input_min, input_max = rng.choice([(0, 0), (0, 0), (0, 1023), (-100, 100), (INT16_MIN, INT16_MAX)])
+    gains = PhysicalGains(kp, ti, td, period, b, c, n, tt, low, high, max_i_term, input_min, input_max,
+                          rng.random() < 0.3)
+    if rng.random() < 0.08:
+        field = rng.choice(["kp", "ti", "td", "sample_period", "b", "c", "n", "tt"])
+        gains = replace(gains, **{field: rng.choice(BAD_GAIN_VALUES)})
+    if rng.random() < 0.02:
+        gains = replace(gains, output_min=gains.output_max, max_i_term=rng.choice([gains.max_i_term, -5]))
+    return single_gains(gains)

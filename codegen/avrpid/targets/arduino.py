@@ -34,7 +34,12 @@ EXAMPLES = REPO / "examples" / "arduino"
 OUTPUT = BUILD / "arduino" / NAME
 #: The firmware files copied under another name, so that Arduino, which compiles every .c, .cpp and .S
 #: of a library, compiles them only where the sketch includes them.
-RENAMED = {"pid.c": "pid.c.inc", "pid_step_avr.S": "pid_step_avr.S.inc"}
+RENAMED = {"pid.c": "pid.c.inc", "pid_gains.c": "pid_gains.c.inc", "pid_step_avr.S": "pid_step_avr.S.inc"}
+#: The general controller's configuration, and the header the package generates from it into src/.
+GENERAL_CONFIG = LIBRARY_FILES / "general.toml"
+GENERAL_HEADER = "avrpid_general_config.h"
+#: The units Arduino compiles with the library: the general controller's, linked only where a sketch uses it.
+GENERAL_SOURCES = ("avrpid_general.c", "avrpid_general_gains.c")
 CONSTANTS_HEADER = "avrpid_constants.h"
 CONFIG_INCLUDE = '#include "pid_config.h"'
 #: What the sketch's TOML is called and the header generated beside it.
@@ -94,9 +99,11 @@ def package(output: Path = OUTPUT) -> Path:
     Arduino finds libraries as the folders of a libraries folder: give arduino-builder ``output``'s
     parent, and keep nothing else there.
 
-    library.properties with avrpid's version; src/ with pid.h, the check header, the internal header and
-    bodies, pid.c and pid_step_avr.S renamed, the header-only units and the constants; examples/ with
-    each sketch and its TOML (no generated header: each user generates their own).
+    library.properties and library.json with avrpid's version; src/ with pid.h, the check header, the
+    internal header and bodies, pid.c, pid_gains.c and pid_step_avr.S renamed, the header-only units, the
+    constants, and the general controller (its generated header and the two units that compile it);
+    examples/ with each sketch (and its TOML where it has one; no generated header: each user generates
+    their own).
     """
     if output.exists():
         shutil.rmtree(output)
@@ -104,6 +111,11 @@ def package(output: Path = OUTPUT) -> Path:
     source.mkdir(parents=True)
     properties = (LIBRARY_FILES / "library.properties").read_text(encoding="utf-8")
     (output / "library.properties").write_text(properties.replace("@VERSION@", __version__), encoding="utf-8")
+    manifest = (LIBRARY_FILES / "library.json").read_text(encoding="utf-8")
+    (output / "library.json").write_text(manifest.replace("@VERSION@", __version__), encoding="utf-8")
+    for name in GENERAL_SOURCES:
+        shutil.copy2(LIBRARY_FILES / name, source / name)
+    cli.generate(GENERAL_CONFIG, source / GENERAL_HEADER)
     shutil.copy2(LIBRARY_FILES / "keywords.txt", output / "keywords.txt")
     for path in sorted(LIBRARY_FILES.glob("*.h")):
         shutil.copy2(path, source / path.name)
@@ -123,10 +135,13 @@ def examples() -> list[Path]:
 
 def sketch_with_header(sketch: Path, destination: Path) -> Path:
     """A copy of the sketch folder ``sketch`` at ``destination`` (replaced), with its pid_config.h
-    generated from its pid_config.toml by avrpid gen; returns the copy's .ino."""
+    generated from its pid_config.toml by avrpid gen where it has one (the general controller's sketches
+    have none); returns the copy's .ino."""
     if destination.exists():
         shutil.rmtree(destination)
     shutil.copytree(sketch, destination, ignore=shutil.ignore_patterns(SKETCH_HEADER))
+    if not (destination / SKETCH_CONFIG).exists():
+        return destination / f"{sketch.name}.ino"
     status = cli.main(["gen", str(destination / SKETCH_CONFIG), "-o", str(destination / SKETCH_HEADER)])
     if status:
         raise BuildError(f"avrpid gen {destination / SKETCH_CONFIG} failed (exit {status})")

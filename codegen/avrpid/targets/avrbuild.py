@@ -151,12 +151,13 @@ def demo_app(config_header: Path, target: Target, output: Path | None = None) ->
                        output, target, [config_header.parent], timer.defines)
 
 
-def vector_runner(target: Target, config_header: Path) -> Path:
-    """The simavr test harness (firmware/harness) for ``target``, in the layout of ``config_header``."""
+def vector_runner(target: Target, config_header: Path, gains: bool = False) -> Path:
+    """The simavr test harness (firmware/harness) for ``target``, in the layout of ``config_header``; with
+    ``gains``, it also runs pid_params_from_gains(), which an 8 KB part does not hold beside the rest."""
     digest = hashlib.sha256(config_header.read_bytes()).hexdigest()[:10]
     return compile_elf([*AVR_LIBRARY_SOURCES, FIRMWARE / "harness" / "vector_runner.c"],
-                       BUILD / "harness" / f"vector_runner_{target.slug}_{digest}.elf", target,
-                       [config_header.resolve().parent])
+                       BUILD / "harness" / f"vector_runner_{target.slug}_{digest}{'_gains' if gains else ''}.elf",
+                       target, [config_header.resolve().parent], ["RUNNER_WITH_GAINS"] if gains else [])
 
 
 @dataclass(frozen=True)

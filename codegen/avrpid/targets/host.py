@@ -89,7 +89,9 @@ def api_cdef(layouts: Sequence[Layout]) -> str:
 void pid_init_l{index}(pid_state_t *state, const pid_params_t *params);
 int16_t pid_step_l{index}(pid_state_t *state, int16_t setpoint, int16_t measurement);
 int8_t pid_set_params_l{index}(pid_state_t *state, const pid_params_t *params);
-void pid_set_manual_l{index}(pid_state_t *state, int16_t output);""" for index in range(len(layouts)))
+void pid_set_manual_l{index}(pid_state_t *state, int16_t output);
+int8_t pid_params_from_gains_l{index}(pid_params_t *params, const pid_gains_t *gains);"""
+                         for index in range(len(layouts)))
     return f"""
 typedef struct {{
     uint8_t sum_shift;
@@ -107,6 +109,11 @@ typedef struct {{
     int32_t integral_max;
 {optional}    pid_scaling_t scaling;
 }} pid_params_t;
+typedef struct {{
+    float kp, ti, td, sample_period, b, c, n, tt;
+    int16_t output_min, output_max, max_i_term, input_min, input_max;
+    uint8_t allow_coarse;
+}} pid_gains_t;
 typedef struct {{
     int32_t integral;
     uint8_t flags;

@@ -14,7 +14,7 @@ REPO = Path(os.environ.get("AVRPID_ROOT") or Path(__file__).resolve().parents[3]
 FIRMWARE = REPO / "firmware"
 INCLUDE = FIRMWARE / "include"
 #: What a host build compiles; AVR builds add the assembly kernel, which guards itself by MUL.
-LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c",)
+LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c", FIRMWARE / "src" / "pid_gains.c")
 AVR_LIBRARY_SOURCES = (*LIBRARY_SOURCES, FIRMWARE / "src" / "pid_step_avr.S")
 
 

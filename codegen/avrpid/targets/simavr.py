@@ -13,7 +13,7 @@ from pathlib import Path
 from types import ModuleType
 
 from avrpid.gen import header
-from avrpid.model import PidParams
+from avrpid.model import PidParams, Scaling
 from avrpid.targets import avrbuild, cbuild, host, toolchain
 from avrpid.targets.avrbuild import Target
 
@@ -40,7 +40,11 @@ _FIELD_CODES = {"p_factor": "h", "i_factor": "h", "d_factor": "h", "output_min":
                 "integral_min": "i", "integral_max": "i", "p_setpoint_factor": "h", "d_setpoint_factor": "h",
                 "filter_factor": "H", "tracking_factor": "H"}
 _RUNNER_STEP, _RUNNER_INIT, _RUNNER_RESET_INTEGRATOR, _RUNNER_SET_PARAMS = 0, 1, 2, 3
-_RUNNER_SET_MANUAL, _RUNNER_SET_AUTOMATIC = 4, 5
+_RUNNER_SET_MANUAL, _RUNNER_SET_AUTOMATIC, _RUNNER_PARAMS_FROM_GAINS = 4, 5, 6
+#: pid_gains_t as AVR lays it out: eight floats, five int16 and a byte.
+_GAINS_FORMAT = "<8f5hB"
+GAINS_FIELDS = ("kp", "ti", "td", "sample_period", "b", "c", "n", "tt", "output_min", "output_max", "max_i_term",
+                "input_min", "input_max", "allow_coarse")
 _CYCLE_BUDGET_PER_BATCH = 10_000_000
 
 
@@ -80,7 +84,7 @@ class CallCycles:
 class VectorRunner:
     """firmware/harness/vector_runner.c on one simulated core."""
 
-    def __init__(self, target: Target, config_header: Path, layout_index: int = 0) -> None:
+    def __init__(self, target: Target, config_header: Path, layout_index: int = 0, gains: bool = False) -> None:
         module = driver()
         self._ffi, self._lib = module.ffi, module.lib
         self.target = target
@@ -89,7 +93,7 @@ class VectorRunner:
         self.select_layout(layout_index)
         self._fields = host.params_fields(self.layouts)
         self._params_format = "<" + "".join(_FIELD_CODES[name] for name in self._fields) + "4B"
-        elf = avrbuild.vector_runner(target, config_header)
+        elf = avrbuild.vector_runner(target, config_header, gains)
         self.elf = elf
         symbols = avrbuild.symbols(elf)
         self._symbols = {name: symbol.address for name, symbol in symbols.items()}
@@ -160,6 +164,24 @@ class VectorRunner:
 
     def set_automatic(self) -> None:
         self._batch(_RUNNER_SET_AUTOMATIC, [])
+
+    def params_from_gains(self, gains: object) -> tuple[int, PidParams]:
+        """pid_params_from_gains() of the selected layout on ``gains`` (a PhysicalGains): its result and the
+        parameters it left (the previous ones where it refused); counts its cycles as take_cycles() reports."""
+        self._write(self._symbols["runner_gains"], struct.pack(
+            _GAINS_FORMAT, *(int(value) if isinstance(value, bool) else value
+                             for value in (getattr(gains, name) for name in GAINS_FIELDS))))
+        stepped, self.step_function = self.step_function, f"pid_params_from_gains_l{self.layout_index}"
+        try:
+            self._batch(_RUNNER_PARAMS_FROM_GAINS, [])
+        finally:
+            self.step_function = stepped
+        status = struct.unpack("<b", self._read(self._symbols["runner_status"], 1))[0]
+        size = struct.calcsize(self._params_format)
+        values = struct.unpack(self._params_format, self._read(self._symbols["runner_params"], size))
+        named = dict(zip(self._fields, values))
+        params = PidParams(**named, scaling=Scaling(*values[len(self._fields):]))
+        return status, params
 
     @property
     def integral(self) -> int:
