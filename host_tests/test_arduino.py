@@ -161,8 +161,9 @@ def sketch_build(request: pytest.FixtureRequest, library: Path, builder: None) -
 
 
 def step_function(symbols: dict[str, avrbuild.Symbol]) -> str:
-    """pid_step() of layout 0 as linked: the kernel's own name, or the C step under the name LTO gave it."""
-    return next(name for name in sorted(symbols) if re.fullmatch(r"pid_step_l0(\.\w+)*", name))
+    """pid_step() of layout 0 as linked: the kernel's own name, or the C step under the name LTO gave it (the
+    general controller's own name in its sketches)."""
+    return next(name for name in sorted(symbols) if re.fullmatch(r"pid(_general)?_step_l0(\.\w+)*", name))
 
 
 def test_the_sketch_compiles_with_its_kernel_choice_and_fits_the_board(sketch_build: SketchBuild) -> None:
@@ -236,10 +237,16 @@ def _implementation_in_the_ino(sketch: Path) -> None:
     sketch.write_text(text.replace("#include <avrpid.h>", "#include <avrpid_implementation.h>"), encoding="utf-8")
 
 
+def _without_implementation(sketch: Path) -> None:
+    (sketch.parent / "avrpid_implementation.c").unlink()
+
+
 @pytest.mark.parametrize(("mistake", "message"), [
     (_without_header, "avrpid gen pid_config.toml -o pid_config.h"),
     (_implementation_in_the_ino, "avrpid_implementation_h_belongs_in_a_c_file_of_the_sketch"),
-], ids=["no-generated-header", "implementation-in-the-ino"])
+    # The library's general controller, compiled with a state of another layout, must not stand in for it.
+    (_without_implementation, "undefined reference to `pid_init_l0'"),
+], ids=["no-generated-header", "implementation-in-the-ino", "no-implementation-tab"])
 def test_a_sketch_set_up_wrongly_fails_naming_the_fix(mistake: Callable[[Path], None], message: str,
                                                        library: Path, builder: None) -> None:
     name = mistake.__name__.strip("_")

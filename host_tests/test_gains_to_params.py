@@ -227,6 +227,12 @@ def edge_cases(layout: Layout) -> list[PhysicalGains]:
         for b in (0.0, 2.0**-149, f32(1 - 2**-24), 1.0):
             cases.append(replace(base, b=b))
             cases.append(replace(base, b=b, kp=30000.0, max_i_term=100))
+    if layout.setpoint_weight_p != "one":
+        # A share Kp·(1 − b) beyond 2^30 with an input bound of 0: the limit there is the output's own.
+        zero = {"zero": 0.0, "fraction": 0.0}[layout.setpoint_weight_p]
+        for inputs in ((0, 1023), (-1, 0)):
+            cases.append(replace(base, kp=2.0**60, b=zero, input_min=inputs[0], input_max=inputs[1], max_i_term=100))
+        cases.append(replace(base, kp=2.0**60, b=zero, output_min=-32768, output_max=-32767, max_i_term=1))
     for limits in ((-32768, 32767), (0, 1), (-1, 0), (32766, 32767)):
         cases.append(replace(base, output_min=limits[0], output_max=limits[1]))
     for max_i_term in (1, 32767, -1):

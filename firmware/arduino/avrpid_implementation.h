@@ -7,9 +7,9 @@
  *     #include "pid_config.h"
  *     #include <avrpid_implementation.h>
  *
- * The library compiles nothing by itself (Arduino would compile it without the sketch's header), so
- * this file is where pid_init(), pid_step() and the rest get compiled, once, with this sketch's
- * configuration. On AVR cores with MOVW the layouts the assembly kernel implements take pid_step()
+ * Arduino compiles the library's own units without the sketch's header (they are the general
+ * controller's, under other names), so this file is where pid_init(), pid_step() and the rest get
+ * compiled, once, with this sketch's configuration. On AVR cores with MOVW the layouts the assembly kernel implements take pid_step()
  * from a .S tab that includes <avrpid_kernel.h>; define PID_PORTABLE_C before the includes instead to
  * compile the portable C step (about 360 cycles on an ATmega328P instead of about 200).
  */

@@ -336,7 +336,7 @@ GAINS_OUT_OF_LINE static int32_t add_share(int32_t base, const exact_t *magnitud
 
     exact_multiply(&product, (uint32_t)(multiplier < 0 ? -multiplier : multiplier));
     if (exponent >= 0) {
-        if (exact_bits(&product) + (uint16_t)exponent > 30u) {
+        if (exact_bits(&product) != 0 && exact_bits(&product) + (uint16_t)exponent > 30u) {
             exact_set(&product, LIMIT_SATURATED);
         }
         exact_shift_left(&product, (uint16_t)exponent);

@@ -543,6 +543,46 @@ PID_INLINE void normalise_setpoint_factors(pid_params_t *params)
     (void)params;
 }
 
+/* The setpoint weights' factors, and r(n−1): 0 where no layout of the firmware has them. */
+PID_INLINE int16_t p_setpoint_factor_of(const pid_params_t *params)
+{
+#if PID_HAS_P_SETPOINT_FACTOR
+    return params->p_setpoint_factor;
+#else
+    (void)params;
+    return 0;
+#endif
+}
+
+PID_INLINE int16_t d_setpoint_factor_of(const pid_params_t *params)
+{
+#if PID_HAS_D_SETPOINT_FACTOR
+    return params->d_setpoint_factor;
+#else
+    (void)params;
+    return 0;
+#endif
+}
+
+PID_INLINE int16_t last_setpoint_of(const pid_state_t *state)
+{
+#if PID_HAS_LAST_SETPOINT
+    return state->last_setpoint;
+#else
+    (void)state;
+    return 0;
+#endif
+}
+
+PID_INLINE void set_last_setpoint(pid_state_t *state, int16_t setpoint)
+{
+#if PID_HAS_LAST_SETPOINT
+    state->last_setpoint = setpoint;
+#endif
+    (void)state;
+    (void)setpoint;
+}
+
 /* The optional features' history forgotten: r(n−1) and the filter's state. */
 PID_INLINE void clear_optional_history(pid_state_t *state)
 {

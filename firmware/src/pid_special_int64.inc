@@ -50,9 +50,11 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #endif
     if (state->flags & PID_FLAG_MANUAL) {
         /* Tracking: the integral that makes the automatic output equal the manual one. It follows the
-         * parameters in force, so a pending change has nothing left to take over. */
+         * parameters in force, so a pending change has nothing left to take over. P + D limited to
+         * ±2^30 gives the same integral: beyond that the wanted one is past the limit by its sign
+         * (|manual_output|·2^F <= 2^28), as the exact one is. */
         int64_t wanted = scale_up(state->manual_output, PID_SUM_SHIFT_IN(&state->params)) -
-                         proportional_derivative(state, setpoint, measurement);
+                         limited_terms(state, setpoint, measurement);
 
         settle_integral(state, scale_up(clamp_int64(wanted, -PID_DECISIVE, PID_DECISIVE),
                                         PID_INTEGRAL_SHIFT_IN(&state->params)));

@@ -15,11 +15,11 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     if (state->flags & PID_FLAG_SPECIAL) {
         return hand_over(state, setpoint, measurement);
     }
-    limited = (int32_t)clamp_int64(proportional_derivative(state, setpoint, measurement), -PID_DECISIVE,
-                                   PID_DECISIVE);
+    limited = limited_terms(state, setpoint, measurement);
     if (PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION ||
         (PID_INTEGRAL_ACTION && !pushes_further(state->flags, (uint8_t)(error < 0)))) {
-        integrate_increment(state, multiply_factor(params->i_factor, error));
+        integrate_increment(state, multiply_difference(params->i_factor,
+                                                       directed_difference(setpoint, measurement, PID_REVERSE_ACTING)));
     }
     /* |limited| <= 2^30 and the shifted integral within ±2^29: below 2^31. */
     total = limited + integral_in_sum(state);

@@ -295,6 +295,9 @@ def _structure(document: dict[str, Any], gains: Gains) -> Structure:
         if gains.kd == 0:
             raise ConfigError("pid.n", "filters the derivative, but there is no derivative action; "
                               "remove pid.n or give pid.td")
+        if gains.kp == 0:
+            raise ConfigError("pid.n", "the filter's time constant is Td/N = Kd/(Kp·N), which needs kp > 0; "
+                              "give pid.kp or remove pid.n")
     direction = pid.get("direction", "direct")
     if direction not in DIRECTIONS:
         raise ConfigError("pid.direction", f"must be \"direct\" or \"reverse\" (got {direction!r}); "

@@ -411,10 +411,12 @@ the scenario's bound. The CPU load is the busiest sample period's awake cycles o
 - **Cores without MUL.** On the ATtiny85 the kernel multiplies by shift and add, which costs a cycle
   more per set bit of the factor, so its worst case is at a factor of 32767; the workload includes it.
   The portable C there calls libgcc's software 32-bit multiply instead.
-- **Every feature on.** With fractional weights, the filter or back-calculation, the C forms P + D in
-  int64 for exactness: with a fractional c the D term is the sum of two 17-bit products, so P + D needs
-  34 bits before it is limited. Its multiplies and 64-bit arithmetic are most of its cycles; there is
-  no assembly kernel for these layouts, which is why their budget is reported rather than met.
+- **Every feature on.** With fractional weights, the filter or back-calculation there is no assembly
+  kernel yet, which is why those budgets are reported rather than met. The C forms P and D in int32
+  wherever D fits: with c = 0, or with a filter, which limits D first (with c, the sum of two products
+  below 2^31 each is halved exactly before its shift). Only a c of 1 or a fraction without a filter
+  forms P + D in int64. The multiplies, the filter's steps and a 64-bit integral's arithmetic are most
+  of the cycles.
 - **AVR221 at -O2** is cheap partly because its P and D products are 16-bit and wrap
   ([AVR221's defects](avr221.md#2-the-d-product-wraps-on-avr)); the portable C is not required to beat it.
 """

@@ -71,8 +71,11 @@ REPORT_CONFIGS = (
     ReportConfig("PI", FIRMWARE / "config" / "pi.toml", (Target("atmega328p", "-Os"),)),
     ReportConfig("PI, 64-bit integral", FIRMWARE / "config" / "slow_integral.toml",
                  (Target("atmega328p", "-Os"), Target("attiny85", "-Os"))),
+    ReportConfig("PID + filter + clamping", FIRMWARE / "config" / "pid_filter.toml",
+                 (Target("atmega328p", "-Os"), Target("attiny85", "-Os"))),
     ReportConfig("filtered PID, 64-bit integral", FIRMWARE / "config" / "filtered.toml",
                  (Target("atmega328p", "-Os"), Target("attiny85", "-Os"))),
+    ReportConfig("Arduino general controller", FIRMWARE / "arduino" / "general.toml", (Target("atmega328p", "-Os"),)),
 )
 
 
@@ -98,11 +101,16 @@ CYCLE_BUDGETS = (
     CycleBudget("PID + limits + clamping", "attiny85 -Os asm kernel (no MUL)", 700, True),
     CycleBudget("every feature", "atmega328p -Os asm kernel", 340, False),
     # A derivative filter with clamping: 260 on the 328P and 1000 on the ATtiny85, each 40 and 150 more
-    # with the 64-bit integral this loop needs.
+    # with the 64-bit integral the second loop needs.
+    CycleBudget("PID + filter + clamping", "atmega328p -Os asm kernel", 260, False),
+    CycleBudget("PID + filter + clamping", "attiny85 -Os asm kernel (no MUL)", 1000, False),
     CycleBudget("filtered PID, 64-bit integral", "atmega328p -Os asm kernel", 300, False),
     CycleBudget("filtered PID, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 1150, False),
     CycleBudget("PI, 64-bit integral", "atmega328p -Os asm kernel", 240, True),
     CycleBudget("PI, 64-bit integral", "attiny85 -Os asm kernel (no MUL)", 900, True),
+    # What a sketch gets with #include <avrpid.h> alone: weights, filter, clamping, the 64-bit integral,
+    # run-time scaling.
+    CycleBudget("Arduino general controller", "atmega328p -Os asm kernel", 340, False),
 )
 #: pid_step plus the libgcc helpers it pulls in, ATmega328P -Os, for the budget configuration.
 SIZE_BUDGET = 420

@@ -5,9 +5,10 @@
  * setup() computes the parameters from the physical gains on the board (exactly as `avrpid gen` would
  * quantise them), then runs the controller against a simulated first-order plant: a setpoint step up,
  * then down, STEPS samples in all, keeping every input and output in RAM for a debugger or a simulator
- * to read; step_busy drops to 0 when they are complete. Halfway it changes Kp tenfold on the running
- * loop, without a bump. loop() then runs the real loop once every sample period: setpoint from A0,
- * measurement from A1, output to the PWM of pin 9.
+ * to read; step_busy drops to 0 when they are complete. A quarter of the way in it divides Kp by ten on
+ * the running loop, without a bump, and the scaling changes with it. loop() then runs the real loop with
+ * the first gains once every sample period: setpoint from A0, measurement from A1, output to the PWM of
+ * pin 9. A gain the controller cannot take leaves the output at 0 and step_status says which field.
  */
 #include <avrpid.h>
 
@@ -19,7 +20,7 @@
 volatile int16_t step_setpoints[STEPS];
 volatile int16_t step_measurements[STEPS];
 volatile int16_t step_outputs[STEPS];
-volatile int8_t step_status[2];
+volatile int8_t step_status[3];
 volatile uint8_t step_busy = 1;
 
 static pid_state_t controller;
@@ -37,6 +38,9 @@ void setup() {
   gains.output_min = 0;
   gains.output_max = 255;
   step_status[0] = pid_params_from_gains(&params, &gains);
+  if (step_status[0] != PID_OK) {
+    return;  // refused: step_status[0] names the field (PID_ERROR_*)
+  }
   pid_init(&controller, &params);
 
   int16_t measurement = 0;
@@ -44,7 +48,9 @@ void setup() {
     if (n == STEPS / 4) {
       gains.kp = 0.05f;  // a tenth of the gain, on the running loop: bumpless
       step_status[1] = pid_params_from_gains(&params, &gains);
-      pid_set_params(&controller, &params);
+      if (step_status[1] == PID_OK) {
+        pid_set_params(&controller, &params);
+      }
     }
     const int16_t setpoint = n < STEPS / 2 ? SETPOINT_HIGH : SETPOINT_LOW;
     const int16_t output = pid_step(&controller, setpoint, measurement);
@@ -55,7 +61,9 @@ void setup() {
     measurement = (int16_t)(measurement + (4 * output - measurement) / 8);
   }
   step_busy = 0;
-  pid_init(&controller, &params);  // the real loop starts afresh
+  gains.kp = 0.5f;  // the real loop starts afresh, with the first gains
+  step_status[2] = pid_params_from_gains(&params, &gains);
+  pid_init(&controller, &params);
 }
 
 void loop() {
