@@ -232,10 +232,14 @@ def test(c: Context, quick: bool = False, pytest_args: str = "") -> None:
 
 
 @task
-def arduino(c: Context, output: str = _relative(BUILD / "arduino" / "avrpid"), compile_examples: bool = False) -> None:
+def arduino(c: Context, output: str = _relative(BUILD / "arduino" / "avrpid"), compile_examples: bool = False,
+            zip_file: bool = False) -> None:
     """Package the Arduino library (1.5 format) from firmware/ into OUTPUT: library.properties and
     library.json with avrpid's version, src/ (the general controller, and the headers with which a sketch
     compiles its own from its pid_config.h) and examples/.
+
+    With --zip-file, also write the folder as avrpid-VERSION.zip beside it: what a release gives users, who
+    install it with the IDE's "Add .ZIP Library" and need no Python.
 
     With --compile-examples, also copy each example to build/arduino-examples/, generate its pid_config.h
     there with avrpid gen where it has a pid_config.toml, and compile it with arduino-builder for the Uno and
@@ -248,6 +252,8 @@ def arduino(c: Context, output: str = _relative(BUILD / "arduino" / "avrpid"), c
     try:
         written = library.package(Path(output))
         print(f"Arduino library: {_relative(written)}")
+        if zip_file:
+            print(f"Arduino library zip: {_relative(library.release_zip(written))}")
         if not compile_examples:
             return
         for example in library.examples():

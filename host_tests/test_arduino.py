@@ -257,6 +257,17 @@ def test_a_sketch_set_up_wrongly_fails_naming_the_fix(mistake: Callable[[Path], 
     assert message in str(raised.value)
 
 
+def test_invoke_arduino_writes_the_release_zip_with_the_folder_at_its_root(tmp_path: Path) -> None:
+    import zipfile
+
+    output = tmp_path / "libraries" / "avrpid"
+    tasks.arduino(Context(), output=str(output), zip_file=True)
+    archive = output.parent / f"avrpid-{__version__}.zip"
+    names = zipfile.ZipFile(archive).namelist()
+    assert {"avrpid/library.properties", "avrpid/library.json", "avrpid/src/avrpid.h",
+            f"avrpid/src/{arduino.GENERAL_HEADER}", "avrpid/examples/GeneralPID/GeneralPID.ino"} <= set(names)
+
+
 def test_invoke_arduino_writes_the_library(tmp_path: Path) -> None:
     output = tmp_path / "libraries" / "avrpid"
     tasks.arduino(Context(), output=str(output))
@@ -286,7 +297,7 @@ def general_build(request: pytest.FixtureRequest, library: Path, builder: None) 
 def sketch_gains(text: str) -> tuple[gains_to_params.PhysicalGains, float]:
     """The gains GeneralPID.ino sets in setup(), and the Kp it changes to on the running loop."""
     values = {name: float(value) for name, value in re.findall(r"^  gains\.(\w+) = (-?[\d.]+)f?;", text, re.MULTILINE)}
-    changed = float(re.findall(r"^      gains\.kp = ([\d.]+)f;", text, re.MULTILINE)[0])
+    changed = float(re.findall(r"^        gains\.kp = ([\d.]+)f;", text, re.MULTILINE)[0])
     single = {name: float(np.float32(value)) if "output" not in name else int(value) for name, value in values.items()}
     return gains_to_params.PhysicalGains(**single), float(np.float32(changed))
 

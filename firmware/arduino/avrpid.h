@@ -7,7 +7,7 @@
  *     #include <avrpid.h>
  *     pid_state_t controller;
  *     void setup() {
- *       pid_gains_t gains = {};
+ *       pid_gains_t gains = {0};
  *       pid_params_t params;
  *       gains.kp = 2.0f; gains.ti = 0.5f; gains.td = 0.05f; gains.n = 10.0f;
  *       gains.sample_period = 0.01f; gains.b = 1.0f; gains.output_min = 0; gains.output_max = 255;

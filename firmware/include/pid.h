@@ -188,7 +188,8 @@ typedef struct {
 } pid_scaling_t;
 
 /**
- * Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`.
+ * Controller parameters. Initialise from `PID_PARAMS_INIT` in `pid_config.h`, or compute them on the
+ * device from physical gains with pid_params_from_gains().
  *
  * Units (the scaling: the layout's PID_L<k>_* where it is fixed, else
  * ::pid_params_t::scaling): the sum of the terms is in 2^-sum_shift output

@@ -128,6 +128,13 @@ def package(output: Path = OUTPUT) -> Path:
     return output
 
 
+def release_zip(library: Path) -> Path:
+    """The library folder as the zip that Arduino's "Add .ZIP Library" and the Library Manager take (the
+    folder itself at its root), beside it as avrpid-VERSION.zip; returns its path."""
+    archive = library.parent / f"{NAME}-{__version__}"
+    return Path(shutil.make_archive(str(archive), "zip", root_dir=library.parent, base_dir=library.name))
+
+
 def examples() -> list[Path]:
     """The example sketch folders."""
     return sorted(path for path in EXAMPLES.iterdir() if path.is_dir())
