@@ -109,12 +109,20 @@ static uint16_t exact_bits(const exact_t *value)
     return 0;
 }
 
-/* value·2^count, one bit at a time (setup-time code: the shortest code); the callers keep the result
- * within PID_EXACT_BITS. */
+/* value·2^count, a byte at a time and then a bit at a time; the callers keep the result within
+ * PID_EXACT_BITS. */
 static void exact_shift_left(exact_t *value, uint16_t count)
 {
     if (count > PID_EXACT_BITS) {
         count = PID_EXACT_BITS;
+    }
+    for (; count >= 8u; count = (uint16_t)(count - 8u)) {
+        uint8_t index;
+
+        for (index = PID_EXACT_BYTES - 1u; index > 0; index--) {
+            value->byte[index] = value->byte[index - 1u];
+        }
+        value->byte[0] = 0;
     }
     for (; count > 0; count--) {
         uint8_t carry = 0;
@@ -129,13 +137,25 @@ static void exact_shift_left(exact_t *value, uint16_t count)
     }
 }
 
-/* floor(value / 2^count), one bit at a time; returns 1 where bits set were shifted out. */
+/* floor(value / 2^count), a byte at a time and then a bit at a time; returns 1 where bits set were
+ * shifted out. */
 static uint8_t exact_shift_right(exact_t *value, uint16_t count)
 {
     uint8_t lost = 0;
 
     if (count > PID_EXACT_BITS) {
         count = PID_EXACT_BITS;
+    }
+    for (; count >= 8u; count = (uint16_t)(count - 8u)) {
+        uint8_t index;
+
+        if (value->byte[0] != 0) {
+            lost = 1;
+        }
+        for (index = 0; index < PID_EXACT_BYTES - 1u; index++) {
+            value->byte[index] = value->byte[index + 1u];
+        }
+        value->byte[PID_EXACT_BYTES - 1u] = 0;
     }
     for (; count > 0; count--) {
         uint8_t carry = 0;
@@ -258,11 +278,12 @@ GAINS_OUT_OF_LINE static uint32_t quantise(const ratio_t *ratio, int16_t shift)
     return quotient < QUANTISE_SATURATED ? quotient : QUANTISE_SATURATED;
 }
 
-/* The largest e with round_half_up(ratio·2^e) <= PID_FACTOR_MAX (ratio > 0): a start at which the
- * value is at least 2^15, then down. */
+/* The largest e with round_half_up(ratio·2^e) <= PID_FACTOR_MAX (ratio > 0): the value lies in
+ * [2^(x − 1), 2^(x + 1)) for x = bits(num) − bits(den) + exponent, so from e = 16 − x on it is at least
+ * 2^15, and the answer is at most 15 − x, where the search starts; at 13 − x it is below 2^14. */
 static int16_t finest_exponent(const ratio_t *ratio)
 {
-    int16_t exponent = (int16_t)(16 - ((int16_t)exact_bits(&ratio->num) - (int16_t)exact_bits(&ratio->den)) -
+    int16_t exponent = (int16_t)(15 - ((int16_t)exact_bits(&ratio->num) - (int16_t)exact_bits(&ratio->den)) -
                                  ratio->exponent);
     uint8_t tries;
 
@@ -631,7 +652,9 @@ GAINS_OUT_OF_LINE static pid_status_t compute(gains_work_t *work, const pid_gain
 
         if (work->present[term]) {
             value = quantise(&work->gain[term], at);
-            if (value > PID_FACTOR_MAX || value == 0 || (!gains->allow_coarse && coarse(&work->gain[term], at, value))) {
+            /* From 51 on, rounding is within 1 %: 0.5 of at least 50.5. */
+            if (value > PID_FACTOR_MAX || value == 0 ||
+                (!gains->allow_coarse && value <= 50 && coarse(&work->gain[term], at, value))) {
                 return term_error[term];
             }
         }
