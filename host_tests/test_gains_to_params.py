@@ -15,14 +15,14 @@ from pathlib import Path
 
 import pytest
 
+from avrpid.gen import cli, factors, gains_to_params, header
 from avrpid.gen import config as gen_config
-from avrpid.gen import factors, gains_to_params, header
 from avrpid.gen.gains_to_params import GainsError, PhysicalGains
 from avrpid.model import Layout, PidParams
 from avrpid.sim import vectors
 from avrpid.targets import host, simavr
 from avrpid.targets.avrbuild import Target
-from avrpid.targets.paths import BUILD
+from avrpid.targets.paths import BUILD, DEFAULT_CONFIG
 from support import PROFILE
 
 #: The feature sets, each as the configuration whose header compiles it; their gains do not matter here.
@@ -83,16 +83,7 @@ max = 500
 """,
     # The shipped example: its scaling is compiled in (the assembly kernel's), so the gains are
     # quantised at it.
-    "fixed_pid": """
-[pid]
-sample_period = 0.01
-kp = 2.0
-ti = 0.05
-td = 0.02
-[output]
-min = 0
-max = 1023
-""",
+    "fixed_pid": DEFAULT_CONFIG.read_text(encoding="utf-8"),
 }
 #: Random points per feature set on the host: 5 sets, over 10 000 in all.
 POINTS = 2400 if PROFILE == "full" else 300
@@ -104,15 +95,8 @@ def feature_header(name: str) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     source = directory / "config.toml"
     source.write_text(FEATURE_SETS[name])
-    from avrpid.gen import cli
-
     cli.generate(source, directory / "pid_config.h")
     return directory / "pid_config.h"
-
-
-f32 = vectors.single
-single = vectors.single_gains
-random_gains = vectors.random_gains
 
 
 def specified(gains: PhysicalGains, layout: Layout) -> tuple[int, PidParams | None]:
@@ -147,12 +131,8 @@ class HostGains:
 
 
 def comparable(params: PidParams | None, layout: Layout) -> PidParams | None:
-    """The fields a header of this layout has (the others are 0 in the specification's result)."""
-    if params is None:
-        return None
-    present = set(host.params_fields([layout]))
-    return replace(params, **{field.name: 0 for field in fields(PidParams)
-                              if field.name not in present and field.name != "scaling"})
+    """The specification's result as a header of this layout holds it."""
+    return None if params is None else host.header_params(params, [layout])
 
 
 @pytest.fixture(scope="module", params=sorted(FEATURE_SETS))
@@ -172,7 +152,7 @@ def test_random_points_bit_exact(feature_set: tuple[str, Path]) -> None:
     rng = random.Random(f"gains-{name}")
     outcomes: dict[int, int] = {}
     for _ in range(POINTS):
-        gains = random_gains(rng, build.layout)
+        gains = vectors.random_gains(rng, build.layout)
         expected_status, expected = specified(gains, build.layout)
         status, params = build(gains)
         assert (status, params) == (expected_status, comparable(expected, build.layout)), gains
@@ -190,7 +170,7 @@ def test_sanitized_builds_agree(variant: host.Variant) -> None:
     build = HostGains(config_header, variant)
     rng = random.Random(f"gains-{variant}")
     for _ in range(POINTS // 4):
-        gains = random_gains(rng, build.layout)
+        gains = vectors.random_gains(rng, build.layout)
         expected_status, expected = specified(gains, build.layout)
         assert build(gains) == (expected_status, comparable(expected, build.layout)), gains
 
@@ -224,7 +204,7 @@ def edge_cases(layout: Layout) -> list[PhysicalGains]:
         for tt in (0.01, 0.0099999998, 1e30, 0.0):
             cases.append(replace(base, tt=tt))
     if layout.setpoint_weight_p == "fraction":
-        for b in (0.0, 2.0**-149, f32(1 - 2**-24), 1.0):
+        for b in (0.0, 2.0**-149, vectors.single(1 - 2**-24), 1.0):
             cases.append(replace(base, b=b))
             cases.append(replace(base, b=b, kp=30000.0, max_i_term=100))
     if layout.setpoint_weight_p != "one":
@@ -238,7 +218,7 @@ def edge_cases(layout: Layout) -> list[PhysicalGains]:
     for max_i_term in (1, 32767, -1):
         cases.append(replace(base, max_i_term=max_i_term))
     cases.append(replace(base, input_min=5, input_max=5))
-    return [single(case) for case in cases]
+    return [vectors.single_gains(case) for case in cases]
 
 
 def test_edge_cases_bit_exact(feature_set: tuple[str, Path]) -> None:
@@ -279,7 +259,7 @@ def test_generator_writes_the_same_integers(feature_set: tuple[str, Path]) -> No
     rng = random.Random(f"generator-{name}")
     compared = 0
     for _ in range(POINTS // 4):
-        gains = random_gains(rng, build.layout)
+        gains = vectors.random_gains(rng, build.layout)
         status, params = build(gains)
         if status:
             continue
@@ -300,7 +280,7 @@ def test_avrpid_gen_header_matches(tmp_path: Path) -> None:
     rng = random.Random("gen-cli")
     checked = 0
     while checked < 5:
-        gains = random_gains(rng, build.layout)
+        gains = vectors.random_gains(rng, build.layout)
         status, params = build(gains)
         source = tmp_path / "config.toml"
         source.write_text(toml_of(gains, build.layout))
@@ -339,7 +319,7 @@ def test_simavr_bit_exact(target: Target, name: str) -> None:
     rng = random.Random(f"simavr-gains-{target.label}")
     accepted = 0
     for _ in range(SIMAVR_POINTS):
-        gains = random_gains(rng, layout)
+        gains = vectors.random_gains(rng, layout)
         expected_status, expected = specified(gains, layout)
         status, params = runner.params_from_gains(gains)
         assert status == expected_status, gains

@@ -1,13 +1,12 @@
 /*
  * pid_terms_int64.inc: the int64 arithmetic of the layouts with weights, the filter, back-calculation
  * or a 64-bit integral, for their C step and, without the kernel's features, their mode-change step
- * (pid.c's serves the others). P + D may need 33 bits, so it is formed in int64, where exactness is
- * simplest to show, and then limited to ±2^30, which changes no output: beyond that the output is the
- * limit by sign whatever the integral (within ±2^29 in the sum's units). Where c is 0 or a filter
- * follows D, the step forms P and D in int32 instead (see limited_terms()), and limits their sum exactly
- * with limited_sum(). The integral is formed in int64; a layout with
- * PID_WIDE_INTEGRAL keeps it in 64 bits. Everything else is int32 with the bounds noted. Compiled by
- * pid.c once per layout; the names below are that layout's.
+ * (pid.c's serves the others). P + D is limited to ±2^30, which changes no output: beyond that the
+ * output is the limit by sign whatever the integral (within ±2^29 in the sum's units). Where c is 0 or a
+ * filter follows D, P and D are formed in int32 and their sum limited exactly with limited_sum() (see
+ * limited_terms()); with c and no filter, D may need 33 bits, so P + D is formed in int64. The integral
+ * is formed in int64; a layout with PID_WIDE_INTEGRAL keeps it in 64 bits. Everything else is int32 with
+ * the bounds noted. Compiled by pid.c once per layout; the names below are that layout's.
  */
 #if !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP
 
@@ -66,7 +65,8 @@ static int64_t proportional_term(const pid_params_t *params, int16_t setpoint, i
     return PID_DIRECTION(raw) >> PID_P_SHIFT_IN(params);
 }
 
-/* P + D of the model, exactly, in int64; updates the filter and the input history. */
+/* P + D of the model, exactly, in int64, for a c of 1 or a fraction without a filter (limited_terms()
+ * takes every other layout in int32); updates the input history. */
 static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
@@ -88,9 +88,6 @@ static int64_t proportional_derivative(pid_state_t *state, int16_t setpoint, int
         derivative += multiply_factor(params->d_setpoint_factor, (int32_t)setpoint - state->last_setpoint);
 #endif
         derivative = PID_DIRECTION(derivative) >> PID_D_SHIFT_IN(params);
-    }
-    if (PID_DERIVATIVE_FILTER) {
-        derivative = filter_step(state, (int32_t)clamp_int64(derivative, 1 - PID_DECISIVE, PID_DECISIVE - 1));
     }
 #if PID_SETPOINT_WEIGHT_D != PID_WEIGHT_ZERO
     state->last_setpoint = setpoint;

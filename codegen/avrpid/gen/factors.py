@@ -5,9 +5,10 @@ Pure functions: configuration in, numbers and warnings out. No I/O.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Any
@@ -287,6 +288,15 @@ def _integral_limits(config: Config) -> tuple[int, int]:
     return limits
 
 
+def _filter_warning(config: Config) -> str:
+    """The warning for a derivative filter whose step rounds to 1: Td/N far below T."""
+    ratio = config.structure.filter_ratio
+    assert ratio is not None
+    time_constant = config.gains.kd / config.gains.kp / ratio
+    return (f"pid.n: the filter time constant Td/N = {time_constant:.3g} s is far below T; the filter does "
+            "almost nothing")
+
+
 def _structure_factors(config: Config, p: Factor, d: Factor) -> tuple[list[Factor], list[str]]:
     structure, period = config.structure, config.gains.sample_period
     factors: list[Factor] = []
@@ -301,8 +311,7 @@ def _structure_factors(config: Config, p: Factor, d: Factor) -> tuple[list[Facto
         time_constant = config.gains.kd / config.gains.kp / structure.filter_ratio
         step = _quantise("filter", period / (period + time_constant), 16)
         if step.value > UNIT_FRACTION_MAX:
-            warnings.append(f"pid.n: the filter time constant Td/N = {time_constant:.3g} s is far below T; "
-                            "the filter does almost nothing")
+            warnings.append(_filter_warning(config))
             step = Factor("filter", step.physical, 16, UNIT_FRACTION_MAX)
         factors.append(step)
     if structure.tracking_time is not None:
@@ -339,32 +348,27 @@ def _config_field(config: Config, field: str) -> str:
         "input_min": "input.min"}[field]
 
 
-def derive_run_time(config: Config, features: Layout, allow_coarse: bool = False,
-                    warnings: Sequence[str] = ()) -> Derived:
+def derive_run_time(config: Config, features: Layout, allow_coarse: bool = False) -> Derived:
     """Quantise ``config`` for a layout with these features whose scaling is run-time data, by the exact rule
     that pid_params_from_gains() computes on the device (avrpid.gen.gains_to_params)."""
     layout = replace(features, fixed_scaling=False)
+    exact = exact_gains(config, allow_coarse=True)
     try:
-        params = gains_to_params.params_from_exact(exact_gains(config, allow_coarse=True), layout)
+        params = gains_to_params.params_from_exact(exact, layout)
     except gains_to_params.GainsError as error:
         raise ConfigError(_config_field(config, error.field), str(error).split(": ", 1)[1]) from None
     scaling = params.scaling
     assert scaling is not None
     layout = replace(layout, sum_shift=scaling.sum_shift, p_shift_down=scaling.p_shift_down,
                      d_shift_down=scaling.d_shift_down, integral_shift_down=scaling.integral_shift_down)
-    exact = exact_gains(config)
+    gains = (exact.kp, exact.ki_t, exact.kd_t)
     terms = [Factor(name, float(gain), scaling.sum_shift + down, value) for name, gain, down, value in zip(
-        "PID", (exact.kp, exact.ki_t, exact.kd_t),
-        (scaling.p_shift_down, scaling.integral_shift_down, scaling.d_shift_down),
+        "PID", gains, (scaling.p_shift_down, scaling.integral_shift_down, scaling.d_shift_down),
         (params.p_factor, params.i_factor, params.d_factor))]
-    coarse = [(field, f"{factor.name} factor {factor.exact:.6g} quantised to {factor.value} "
-                      f"({100 * factor.relative_error:+.2f} %), the finest int16 factor the integral limits allow")
-              for factor, field in zip(terms, config.term_fields)
-              if factor.physical and abs(factor.value - factor.exact) > 0.01 * factor.exact]
-    if coarse and not allow_coarse:
-        field, problem = coarse[0]
-        raise ConfigError(field, f"{problem}; the loop would not behave as designed: change this gain or the "
-                          "output range, or pass --allow-coarse to accept it")
+    # The device's own test, on the exact gains, decides which factors are coarse.
+    coarse = [(factor, field) for factor, field, gain in zip(terms, config.term_fields, gains)
+              if gain and gains_to_params.coarse(gain, factor.shift, factor.value)]
+    warnings = _coarse_warnings(coarse, "the integral limits allow", allow_coarse)
     extra = []
     if layout.setpoint_weight_p == "fraction":
         extra.append(Factor("Pb", float(exact.b) * terms[0].quantised, terms[0].shift, params.p_setpoint_factor))
@@ -372,14 +376,27 @@ def derive_run_time(config: Config, features: Layout, allow_coarse: bool = False
         extra.append(Factor("Dc", float(exact.c) * terms[2].quantised, terms[2].shift, params.d_setpoint_factor))
     if layout.derivative_filter:
         extra.append(Factor("filter", float(exact.filter_step or 0), 16, params.filter_factor))
+        if exact.filter_step is not None and exact.filter_step * 65536 >= UNIT_FRACTION_MAX + Fraction(1, 2):
+            warnings.append(_filter_warning(config))
     if layout.back_calculation:
         extra.append(Factor("tracking", float(min(exact.tracking_step or 0, Fraction(1))), 16,
                             params.tracking_factor))
     shift = scaling.sum_shift if layout.wide_integral else scaling.integral_shift
     limits = params.integral_min >> shift, params.integral_max >> shift
-    warnings = [*(f"{field}: {problem}; accepted by --allow-coarse" for field, problem in coarse),
-                *(warning for warning in warnings if "quantised to" not in warning)]
-    return Derived(config, layout, (*terms, *extra), limits, tuple(warnings))
+    return Derived(config, layout, (*terms, *extra), limits, tuple(warnings + _period_warnings(config)))
+
+
+def _coarse_warnings(coarse: Sequence[tuple[Factor, str]], limited_by: str, allow_coarse: bool) -> list[str]:
+    """The warnings for factors more than 1 % off (factor, config field), or the error for the first of them
+    unless ``allow_coarse``."""
+    problems = [(field, f"{factor.name} factor {factor.exact:.6g} quantised to {factor.value} "
+                        f"({100 * factor.relative_error:+.2f} %), the finest int16 factor {limited_by}")
+                for factor, field in coarse]
+    if problems and not allow_coarse:
+        field, problem = problems[0]
+        raise ConfigError(field, f"{problem}; the loop would not behave as designed: change this gain or the "
+                          "output range, or pass --allow-coarse to accept it")
+    return [f"{field}: {problem}; accepted by --allow-coarse" for field, problem in problems]
 
 
 def _period_warnings(config: Config) -> list[str]:
@@ -414,7 +431,7 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     which makes it a warning.
     """
     if config.run_time_scaling and not kernel_only:
-        return derive_run_time(config, _run_time_features(config), allow_coarse, _period_warnings(config))
+        return derive_run_time(config, _run_time_features(config), allow_coarse)
     integral_limits = _integral_limits(config)
     scaling = choose_scaling(config, integral_limits, kernel_only, min_bits, shared)
     layout = replace(scaling.layout, **_structure(config))
@@ -422,34 +439,31 @@ def derive(config: Config, allow_coarse: bool = False, kernel_only: bool = False
     # the same features have other scalings.
     p, i, d = scaling.factors
     extra, warnings = _structure_factors(config, p, d)
-    coarse = [
-        (field, f"{factor.name} factor {factor.exact:.6g} quantised to {factor.value} "
-                f"({100 * factor.relative_error:+.2f} %), the finest int16 factor this scaling allows")
-        for factor, field in zip(scaling.factors, config.term_fields)
-        if abs(factor.relative_error) > WARN_RELATIVE_ERROR
-    ]
-    if coarse and not allow_coarse:
-        field, problem = coarse[0]
-        raise ConfigError(field, f"{problem}; the loop would not behave as designed: change this gain or the "
-                          "output range, or pass --allow-coarse to accept it")
-    warnings = [f"{field}: {problem}; accepted by --allow-coarse" for field, problem in coarse] + warnings
-    warnings += _period_warnings(config)
+    coarse = [(factor, field) for factor, field in zip(scaling.factors, config.term_fields)
+              if abs(factor.relative_error) > WARN_RELATIVE_ERROR]
+    warnings = [*_coarse_warnings(coarse, "this scaling allows", allow_coarse), *warnings, *_period_warnings(config)]
     return Derived(config, layout, (p, i, d, *extra), integral_limits, tuple(warnings))
+
+
+def _named(config: Config, derivation: Callable[[], Derived]) -> Derived:
+    """``derivation()`` of a controller of a file, its errors and warnings naming the controller."""
+    prefix = f"controller.{config.name}" if config.name else ""
+    try:
+        item = derivation()
+    except ConfigError as error:
+        raise (error.within(prefix) if prefix else error) from None
+    if prefix:
+        item = replace(item, warnings=tuple(f"{prefix}.{warning}" for warning in item.warnings))
+    return item
 
 
 def derive_all(configs: Sequence[Config], allow_coarse: bool = False) -> list[Derived]:
     """Quantise every controller of a file, each on an earlier one's scaling where that costs nothing;
     errors and warnings name the controller."""
-    derived = []
+    derived: list[Derived] = []
     for config in configs:
-        prefix = f"controller.{config.name}" if config.name else ""
-        try:
-            item = derive(config, allow_coarse, shared=[earlier.layout for earlier in derived])
-        except ConfigError as error:
-            raise (error.within(prefix) if prefix else error) from None
-        if prefix:
-            item = replace(item, warnings=tuple(f"{prefix}.{warning}" for warning in item.warnings))
-        derived.append(item)
+        shared = [earlier.layout for earlier in derived]
+        derived.append(_named(config, functools.partial(derive, config, allow_coarse, shared=shared)))
     return share_scalings(derived, allow_coarse)
 
 
@@ -460,6 +474,9 @@ def share_scalings(derived: Sequence[Derived], allow_coarse: bool = False) -> li
     scalings: dict[Layout, set[Scaling]] = {}
     for item in derived:
         scalings.setdefault(item.layout.features, set()).add(item.layout.scaling)
-    return [item if not item.layout.fixed_scaling or len(scalings[item.layout.features]) == 1
-            or item.layout.runs_assembly_kernel
-            else derive_run_time(item.config, item.layout.features, allow_coarse, item.warnings) for item in derived]
+    def shared(item: Derived) -> bool:
+        return (item.layout.fixed_scaling and len(scalings[item.layout.features]) > 1
+                and not item.layout.runs_assembly_kernel)
+
+    return [_named(item.config, functools.partial(derive_run_time, item.config, item.layout.features, allow_coarse))
+            if shared(item) else item for item in derived]

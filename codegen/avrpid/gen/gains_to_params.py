@@ -221,6 +221,12 @@ def choose_scaling(gains: ExactGains, span: int, wide: bool) -> Scaling:
     return Scaling(sum_shift, p_down, d_down, i_down)
 
 
+def coarse(gain: Fraction, shift: int, value: int) -> bool:
+    """Whether ``value`` misses gain·2^shift by more than COARSE_RELATIVE_ERROR."""
+    exact_value = gain * Fraction(2) ** shift
+    return abs(value - exact_value) > COARSE_RELATIVE_ERROR * exact_value
+
+
 def _factor(gain: Fraction, shift: int, field: str, allow_coarse: bool) -> int:
     if not gain:
         return 0
@@ -232,7 +238,7 @@ def _factor(gain: Fraction, shift: int, field: str, allow_coarse: bool) -> int:
     if value == 0:
         raise GainsError(field, f"the {name} factor {float(exact_value):.3g} rounds to 0 at the finest scaling, so "
                          "this action would vanish")
-    if abs(value - exact_value) > COARSE_RELATIVE_ERROR * exact_value and not allow_coarse:
+    if not allow_coarse and coarse(gain, shift, value):
         raise GainsError(field, f"the {name} factor {float(exact_value):.6g} quantised to {value} is more than 1 % "
                          "off; change this gain or allow coarse factors")
     return value

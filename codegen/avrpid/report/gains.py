@@ -48,7 +48,7 @@ def general_header() -> Path:
 
 def measure(target: Target) -> GainsRow:
     runner = simavr.VectorRunner(target, general_header(), gains=True)
-    layout, fields = runner.layout, set(host.params_fields([runner.layout]))
+    layout = runner.layout
     rng = random.Random("gains-report")
     accepted: list[int] = []
     refused: list[int] = []
@@ -67,8 +67,7 @@ def measure(target: Target) -> GainsRow:
             exact &= status == expected_status
         else:
             accepted.append(cycles)
-            exact &= expected is not None and all(getattr(params, name) == getattr(expected, name)
-                                                  for name in fields) and params.scaling == expected.scaling
+            exact &= expected is not None and params == host.header_params(expected, [layout])
     return GainsRow(target.flags, POINTS, len(accepted), min(accepted), max(accepted),
                     sum(accepted) / len(accepted), max(refused), exact)
 

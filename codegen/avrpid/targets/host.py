@@ -11,7 +11,7 @@ import functools
 import re
 import subprocess
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Literal
@@ -61,6 +61,13 @@ CORE_FIELDS = ("p_factor", "i_factor", "d_factor", "output_min", "output_max", "
 def params_fields(layouts: Sequence[Layout]) -> list[str]:
     """pid_params_t's fields in a header with these layouts, in order."""
     return [*CORE_FIELDS, *header.optional_fields(layouts)]
+
+
+def header_params(params: PidParams, layouts: Sequence[Layout]) -> PidParams:
+    """``params`` as a pid_params_t of a header with these layouts holds them: 0 in the fields it lacks."""
+    present = set(params_fields(layouts))
+    return replace(params, **{field.name: 0 for field in fields(PidParams)
+                              if field.name not in present and field.name != "scaling"})
 
 
 #: pid_scaling_t's fields, in order.
