@@ -27,8 +27,8 @@ def _relative(path: Path) -> str:
 def setup(c: Context) -> None:
     """Install what is missing of the Debian AVR toolchain (gcc-avr avr-libc binutils-avr simavr
     libsimavr-dev), of arduino-builder and arduino-core-avr (the Arduino tests), of clang and its
-    sanitizer runtime (the host tests' second UBSan build), and of chromium, which the report's browser
-    test uses."""
+    sanitizer runtime (the host tests' second UBSan build), of frama-c-base (`invoke prove`), and of
+    chromium, which the report's browser test uses."""
     everything = toolchain.PACKAGES + toolchain.BROWSER_PACKAGES
     missing = toolchain.missing_packages(everything)
     if not missing:
@@ -188,10 +188,11 @@ def _write_docs() -> None:
 def docs(c: Context) -> None:
     """Measure cycles, sizes and every default PIL scenario into build/reports/*.json, then write
     docs/performance.md and README.md's performance table from that JSON, and docs/accuracy.md and
-    README.md's accuracy line from the closed loops, and docs/tuning.md's acceptance table (the tests
-    check each against a fresh measurement)."""
+    README.md's accuracy line from the closed loops, docs/tuning.md's acceptance table, and
+    docs/verification.md's table of proof runs from build/reports/proof.json (proving anew where the
+    sources changed since). The tests check each against a fresh measurement."""
     from avrpid.gen import header
-    from avrpid.report import accuracy
+    from avrpid.report import accuracy, proof
     from avrpid.report import docs as documents
 
     documents.measure()
@@ -201,6 +202,11 @@ def docs(c: Context) -> None:
     header.write_if_changed(readme, accuracy.readme_with_summary(readme.read_text(encoding="utf-8")))
     print("docs: docs/accuracy.md and README.md's accuracy line rewritten")
     c.run(f"{sys.executable} -m avrpid.tune.acceptance docs/tuning.md", pty=False)
+    try:
+        changed = proof.write_docs()
+    except proof.ProofUnavailable as error:
+        raise Exit(f"avrpid: {error}", code=2) from None
+    print(f"docs: docs/verification.md's proof table {'rewritten' if changed else 'unchanged'}")
 
 
 @task(pre=[check_toolchain])
@@ -215,6 +221,32 @@ def bench(c: Context) -> None:
 
 
 @task
+def prove(c: Context, again: bool = False) -> None:
+    """Prove the portable C free of runtime errors with Frama-C's Eva (proof.PROOF_CONFIGS: every feature
+    set, each layout, with AVR's 16-bit int and with the host's), gains-to-parameters included.
+
+    Fails unless every run has 0 alarms, proves every logical property, gets no error or warning from
+    Frama-C, finds no recursion and reaches every function gcc compiles for its feature set. Writes
+    build/reports/proof.json, whose table `invoke docs` puts in docs/verification.md. Where proof.json
+    was made from the same sources, headers, Frama-C and gcc, its runs stand (Eva is deterministic);
+    --again analyses anew.
+    """
+    from avrpid.report import proof
+
+    try:
+        toolchain.require_frama_c()
+        results = proof.current_results(again)
+    except (toolchain.ToolchainMissing, proof.ProofUnavailable) as error:
+        raise Exit(f"avrpid: {error}", code=2) from None
+    print(proof.text_report(results))
+    print(f"-> {_relative(proof.PROOF_JSON)}")
+    problems = proof.failures(results)
+    if problems:
+        raise Exit("avrpid: proof failed:\n  " + "\n  ".join(problems), code=1)
+    print("proof: every run has 0 alarms, no recursion, and reaches every function compiled in")
+
+
+@task
 def lint(c: Context) -> None:
     """Check the Python sources with ruff (configured in pyproject.toml)."""
     result = c.run(f"{sys.executable} -m ruff check --quiet .", warn=True, pty=False)
@@ -222,9 +254,10 @@ def lint(c: Context) -> None:
         raise Exit("avrpid: ruff found problems (see above)", code=1)
 
 
-@task(pre=[check_toolchain, lint])
+@task(pre=[check_toolchain, lint, prove])
 def test(c: Context, quick: bool = False, pytest_args: str = "") -> None:
-    """Run the whole test suite (host, UBSan, simavr, closed loop). --quick runs fewer random examples."""
+    """Prove the C free of runtime errors (`invoke prove`), then run the whole test suite (host, UBSan,
+    simavr, closed loop). --quick runs fewer random examples."""
     environment = {"AVRPID_TEST_PROFILE": "quick" if quick else "full"}
     result = c.run(f"{sys.executable} -m pytest {pytest_args}", env=environment, warn=True, pty=False)
     if result.exited:

@@ -331,4 +331,4 @@ def test_a_sketch_with_its_own_header_links_nothing_of_the_general_controller(sk
     # and calls no pid_params_from_gains(), so that is not linked either.
     assert (sketch_build.elf.parent / "libraries" / "avrpid" / "avrpid.a").is_file()
     linked = set(avrbuild.symbols(sketch_build.elf))
-    assert not {"pid_params_from_gains_any_layout", "pid_params_from_gains_l0"} & linked
+    assert not {"params_from_gains_any_layout", "pid_params_from_gains_l0"} & linked

@@ -241,7 +241,8 @@ def test_layouts_of_one_firmware_share_all_but_their_arithmetic(name: str) -> No
     per_layout = {re.sub(r"_l\d$", "", symbol) for symbol in copies if re.search(r"_l\d$", symbol)}
     # The P term of a layout whose scaling is run-time data, for the step of a change of scaling, is that
     # layout's arithmetic too.
-    assert per_layout <= {"pid_init", "pid_set_params", "pid_set_manual", "pid_step", "pid_step_special",
+    assert per_layout <= {"pid_init", "pid_set_params", "pid_set_manual", "pid_step", "pid_automatic_step",
+                          "pid_step_special",
                           "proportional_derivative", "limited_terms", "add_scaled", "kernel_layout",
                           "proportional_term", "kernel_proportional_term"}, per_layout
     # A kernel layout's facts for the shared step are data: a few bytes, not code (its step, its shifts and

@@ -167,8 +167,10 @@ def test_cycle_gate_passes(cycle_rows: dict[tuple[str, str], reports.CycleRow]) 
 def test_assembly_kernel_multiplies_inline_with_or_without_mul(example_header: Path) -> None:
     def step_code(target: Target) -> list[str]:
         elf = avrbuild.vector_runner(target, example_header)
+        # The C step's work is in its automatic step, which pid_step() jumps to past the hand-over.
+        function = "pid_automatic_step_l0" if target.portable_c else "pid_step_l0"
         # Mnemonics and operands without the disassembler's comments; the jump to the C moves with the code.
-        return [instruction.text.split(";")[0].strip() for instruction in avrbuild.instructions(elf, "pid_step_l0")
+        return [instruction.text.split(";")[0].strip() for instruction in avrbuild.instructions(elf, function)
                 if "pid_step_special" not in instruction.text]
 
     kernel = step_code(Target("atmega328p", "-Os"))

@@ -21,7 +21,7 @@
 #define pid_set_manual_l0 pid_general_set_manual_l0
 #define pid_params_from_gains_l0 pid_general_params_from_gains_l0
 #define pid_step_special_l0 pid_general_step_special_l0
+#define pid_automatic_step_l0 pid_general_automatic_step_l0
 #define pid_set_automatic pid_general_set_automatic
 #define pid_reset_integrator pid_general_reset_integrator
-#define pid_params_from_gains_any_layout pid_general_params_from_gains_any_layout
 #endif

@@ -456,24 +456,6 @@ typedef struct {
  * @return PID_OK, or the PID_ERROR_* that names the first field the layout cannot take.
  */
 
-/* What pid_params_from_gains() needs to know of a layout: PID_GAIN_FEATURES_OF(k) in pid_gains.c. */
-#define PID_GAINS_INTEGRAL 0x001u
-#define PID_GAINS_DERIVATIVE 0x002u
-#define PID_GAINS_WIDE 0x004u
-#define PID_GAINS_REVERSE 0x008u
-#define PID_GAINS_B_FRACTION 0x010u
-#define PID_GAINS_B_ZERO 0x020u
-#define PID_GAINS_C_FRACTION 0x040u
-#define PID_GAINS_C_ONE 0x080u
-#define PID_GAINS_FILTER 0x100u
-#define PID_GAINS_TRACKING 0x200u
-#define PID_GAINS_FIXED_SCALING 0x400u
-
-/** The one implementation behind every layout's pid_params_from_gains(); @p scaling is the layout's where
- *  @p features has PID_GAINS_FIXED_SCALING. */
-pid_status_t pid_params_from_gains_any_layout(pid_params_t *params, const pid_gains_t *gains, uint16_t features,
-                                              pid_scaling_t scaling);
-
 /* The layout-specific functions, declared for each layout of pid_config.h. */
 #define PID_DECLARE_LAYOUT_FUNCTIONS(k)                                                 \
     void pid_init_l##k(pid_state_t *state, const pid_params_t *params);                 \

@@ -79,9 +79,10 @@ PID_NOINLINE static void adopt(pid_state_t *state, const pid_params_t *params, u
     own->integral_max = clamp_int32(params->integral_max, own->integral_min, PID_INTEGRAL_LIMIT);
     /* Round half up: (total + half) / 2^sum_shift is below output_min for totals below min·2^sum_shift −
      * half, and above output_max from (max + 1)·2^sum_shift − half. Both are within 2^15·2^13, so int32
-     * holds them, shifted as unsigned (<< of a negative value would be undefined). */
-    state->total_below_min = (int32_t)((uint32_t)(int32_t)own->output_min << sum_shift) - half;
-    state->total_above_max = (int32_t)((uint32_t)((int32_t)own->output_max + 1) << sum_shift) - half;
+     * holds them; multiplied by the power of two (<< of a negative value would be undefined), which gcc
+     * compiles as the shift. */
+    state->total_below_min = (int32_t)own->output_min * ((int32_t)1 << sum_shift) - half;
+    state->total_above_max = ((int32_t)own->output_max + 1) * ((int32_t)1 << sum_shift) - half;
     scale_wide_limits(state, integral_shift_down);
 }
 
@@ -266,8 +267,17 @@ PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t va
     } else if (value <= -decisive) {
         state->integral = params->integral_min;
     } else {
-        state->integral = integrate(params, keep ? state->integral : 0, (int32_t)((uint32_t)value << shift));
+        state->integral = integrate(params, keep ? state->integral : 0, value * ((int32_t)1 << shift));
     }
+}
+
+/*
+ * −value, exactly for every P term (|P| < 2^31). Saturating at −2^31, which no P term reaches, keeps it
+ * defined for every int32 also where an analyser does not see the products' bounds.
+ */
+PID_INLINE int32_t negated(int32_t value)
+{
+    return (value == INT32_MIN) ? INT32_MAX : -value;
 }
 
 /* The P term of pid_internal.h with a layout's shift and options at run time: one copy, for the step below. */
@@ -324,8 +334,7 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
         output = layout->step(state, setpoint, measurement);
         swap_gains(state);
         proportional = proportional_of(state->retune_p_factor, error, measurement, p_shift_down, options);
-        /* |P| < 2^31, so negating it is exact. */
-        other = -proportional_of(params->p_factor, error, measurement, p_shift_down, options);
+        other = negated(proportional_of(params->p_factor, error, measurement, p_shift_down, options));
     } else {
         state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
         return layout->step(state, setpoint, measurement);
@@ -334,7 +343,7 @@ PID_SHARED int16_t step_special_kernel_layout(pid_state_t *state, int16_t setpoi
     if (manual) {
         /* The integral to track it is manual_output·2^sum_shift − (P + D): |manual_output|·2^sum_shift <=
          * 2^28, so the difference is below 2^31. */
-        int32_t wanted = (int32_t)((uint32_t)(int32_t)output << sum_shift) - addition;
+        int32_t wanted = (int32_t)output * ((int32_t)1 << sum_shift) - addition;
 
         addition = clamp_int32(wanted, -PID_DECISIVE, PID_DECISIVE);
     }

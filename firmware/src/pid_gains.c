@@ -25,6 +25,19 @@
 #define GAINS_OPTIONAL
 #endif
 
+/* What pid_params_from_gains() needs to know of a layout: PID_GAIN_FEATURES_OF(k) below. */
+#define PID_GAINS_INTEGRAL 0x001u
+#define PID_GAINS_DERIVATIVE 0x002u
+#define PID_GAINS_WIDE 0x004u
+#define PID_GAINS_REVERSE 0x008u
+#define PID_GAINS_B_FRACTION 0x010u
+#define PID_GAINS_B_ZERO 0x020u
+#define PID_GAINS_C_FRACTION 0x040u
+#define PID_GAINS_C_ONE 0x080u
+#define PID_GAINS_FILTER 0x100u
+#define PID_GAINS_TRACKING 0x200u
+#define PID_GAINS_FIXED_SCALING 0x400u
+
 /* 224 bits: the largest product formed is Kp·(1 − b)·input, 24 + 150 + 16 bits for the smallest b. */
 #define PID_EXACT_BYTES 28
 #define PID_EXACT_BITS (8 * PID_EXACT_BYTES)
@@ -80,30 +93,33 @@ GAINS_OUT_OF_LINE static float_parts_t parts_of(uint32_t bits)
     return parts;
 }
 
+/* Cleared whole first, so that an analyser sees every byte set at once. */
 static void exact_set(exact_t *value, uint32_t low)
 {
     uint8_t index;
 
-    for (index = 0; index < PID_EXACT_BYTES; index++) {
+    memset(value, 0, sizeof *value);
+    for (index = 0; index < 4u; index++) {
         value->byte[index] = (uint8_t)low;
         low >>= 8;
     }
 }
 
+/* The bit length, 0..PID_EXACT_BITS: the top byte set, then its top bit, so each count is bounded. */
 static uint16_t exact_bits(const exact_t *value)
 {
-    uint16_t bits = PID_EXACT_BITS;
     uint8_t index = PID_EXACT_BYTES;
 
     while (index > 0) {
         uint8_t byte = value->byte[--index];
-        uint8_t mask = 0x80;
 
-        for (; mask != 0; mask >>= 1) {
-            if (byte & mask) {
-                return bits;
+        if (byte != 0) {
+            uint8_t bits = 8;
+
+            for (; bits > 1 && !(byte & 0x80u); bits--) {
+                byte = (uint8_t)(byte << 1);
             }
-            bits--;
+            return (uint16_t)(8u * index + bits);
         }
     }
     return 0;
@@ -353,6 +369,7 @@ GAINS_OUT_OF_LINE static int32_t add_share(int32_t base, const exact_t *magnitud
 {
     exact_t product = *magnitude;
     uint8_t lost = 0;
+    uint32_t low;
     int32_t whole;
 
     exact_multiply(&product, (uint32_t)(multiplier < 0 ? -multiplier : multiplier));
@@ -367,7 +384,9 @@ GAINS_OUT_OF_LINE static int32_t add_share(int32_t base, const exact_t *magnitud
     if (exact_bits(&product) > 30u) {
         exact_set(&product, LIMIT_SATURATED);
     }
-    whole = (int32_t)exact_low(&product);
+    low = exact_low(&product);
+    /* At most LIMIT_SATURATED, by the checks above; the comparison shows it to an analyser too. */
+    whole = low < LIMIT_SATURATED ? (int32_t)low : LIMIT_SATURATED;
     if (multiplier >= 0) {
         return base + whole + (ceiling ? lost : 0);
     }
@@ -612,6 +631,20 @@ static pid_status_t check_fields(gains_work_t *work, const pid_gains_t *gains, u
     return PID_OK;
 }
 
+/*
+ * value·2^shift, for |value|·2^shift <= PID_INTEGRAL_LIMIT, which compute() has checked: doubled a bit at
+ * a time within ±PID_INTEGRAL_LIMIT, which changes nothing, but shows the bound to an analyser.
+ */
+static int32_t scaled_limit(int32_t value, uint8_t shift)
+{
+    for (; shift > 0; shift--) {
+        value = value > PID_INTEGRAL_LIMIT / 2 ? PID_INTEGRAL_LIMIT / 2
+              : value < -PID_INTEGRAL_LIMIT / 2 ? -PID_INTEGRAL_LIMIT / 2 : value;
+        value *= 2;
+    }
+    return value;
+}
+
 /* Every stage but the last: the checks, the limits, the scaling and the P, I and D factors. */
 GAINS_OUT_OF_LINE static pid_status_t compute(gains_work_t *work, const pid_gains_t *gains, uint16_t features)
 {
@@ -639,6 +672,11 @@ GAINS_OUT_OF_LINE static pid_status_t compute(gains_work_t *work, const pid_gain
     }
     per_sample_gains(work);
     if (!(features & PID_GAINS_FIXED_SCALING)) {
+        /* A firmware with no layout of run-time scaling compiles out the choice, which its layouts never
+         * ask for. */
+        if (!PID_HAS_RUN_TIME_SCALING) {
+            return PID_ERROR_SCALING;
+        }
         status = choose_scaling(work, (uint8_t)(features & PID_GAINS_WIDE ? 1 : 0));
         if (status != PID_OK) {
             return status;
@@ -664,17 +702,24 @@ GAINS_OUT_OF_LINE static pid_status_t compute(gains_work_t *work, const pid_gain
     if (shift > PID_NARROW_INTEGRAL_SHIFT_MAX || work->span > (PID_INTEGRAL_LIMIT >> shift)) {
         return gains->max_i_term > 0 ? PID_ERROR_MAX_I_TERM : PID_ERROR_INPUT;
     }
-    work->low *= (int32_t)1 << shift;
-    work->high *= (int32_t)1 << shift;
+    work->low = scaled_limit(work->low, shift);
+    work->high = scaled_limit(work->high, shift);
     return PID_OK;
 }
 
-pid_status_t pid_params_from_gains_any_layout(pid_params_t *params, const pid_gains_t *gains, uint16_t features,
-                                              pid_scaling_t scaling)
+/*
+ * The one implementation behind every layout's pid_params_from_gains(): its features (PID_GAINS_*), and its
+ * scaling where the features have PID_GAINS_FIXED_SCALING.
+ */
+static pid_status_t params_from_gains_any_layout(pid_params_t *params, const pid_gains_t *gains, uint16_t features,
+                                                 pid_scaling_t scaling)
 {
     gains_work_t work;
     pid_status_t status;
 
+    /* Every field defined from the start, whichever stage refuses: an analyser then needs no relation
+     * between a status and what the stages before it set. */
+    memset(&work, 0, sizeof work);
     work.scaling = scaling;
     status = compute(&work, gains, features);
     if (status != PID_OK) {
@@ -721,7 +766,7 @@ pid_status_t pid_params_from_gains_any_layout(pid_params_t *params, const pid_ga
         pid_scaling_t scaling = {PID_L##k##_SUM_SHIFT, PID_L##k##_P_SHIFT_DOWN, PID_L##k##_D_SHIFT_DOWN,  \
                                  PID_L##k##_INTEGRAL_SHIFT_DOWN};                                         \
                                                                                                          \
-        return pid_params_from_gains_any_layout(params, gains, (uint16_t)PID_GAIN_FEATURES_OF(k), scaling); \
+        return params_from_gains_any_layout(params, gains, (uint16_t)PID_GAIN_FEATURES_OF(k), scaling);     \
     }
 
 PID_DEFINE_PARAMS_FROM_GAINS(0)

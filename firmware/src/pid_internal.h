@@ -97,6 +97,7 @@
 #define pid_set_params PID_LAYOUT_NAME(pid_set_params)
 #define pid_set_manual PID_LAYOUT_NAME(pid_set_manual)
 #define pid_step_special PID_LAYOUT_NAME(pid_step_special)
+#define pid_automatic_step PID_LAYOUT_NAME(pid_automatic_step)
 
 /* Offsets of pid_state_t, for the assembly kernel; pid.c checks them against offsetof. */
 #define PID_OFFSET_P_FACTOR 0
@@ -259,10 +260,11 @@ PID_INLINE int64_t clamp_int64(int64_t value, int64_t low, int64_t high)
     return value;
 }
 
-/* value·2^shift for any sign (<< of a negative value would be undefined), without a 64-bit multiply. */
+/* value·2^shift for any sign (<< of a negative value would be undefined): gcc compiles the product by a
+ * power of two as the shift, and an analyser bounds it as a product. */
 PID_INLINE int64_t scale_up(int64_t value, int shift)
 {
-    return (int64_t)((uint64_t)value << shift);
+    return value * ((int64_t)1 << shift);
 }
 
 /*
@@ -340,11 +342,11 @@ PID_INLINE uint8_t top_byte(uint32_t value)
     return (uint8_t)(value >> 24);
 }
 
-/* value within [−2^30, 2^30): its top byte, read as signed, is −64..63, so adding 64 leaves 0..127. */
-PID_INLINE uint8_t within_2_30(int32_t value)
-{
-    return (uint8_t)((uint8_t)(top_byte((uint32_t)value) + 0x40u) < 0x80u);
-}
+/*
+ * value within [−2^30, 2^30): a plain range check, and a macro, so that an analyser narrows the value
+ * itself in each branch (through a function's result it could not).
+ */
+#define PID_WITHIN_2_30(value) ((value) >= -PID_DECISIVE && (value) < PID_DECISIVE)
 
 /*
  * clamp(integral + increment, limits) for |integral| <= 2^29 and any int32 increment: one outside
@@ -352,7 +354,7 @@ PID_INLINE uint8_t within_2_30(int32_t value)
  */
 PID_INLINE int32_t integrate(const pid_params_t *params, int32_t integral, int32_t increment)
 {
-    if (within_2_30(increment)) {
+    if (PID_WITHIN_2_30(increment)) {
         return clamp_int32(integral + increment, params->integral_min, params->integral_max);
     }
     return (increment < 0) ? params->integral_min : params->integral_max;
@@ -413,9 +415,9 @@ PID_INLINE int32_t limited_sum(int32_t a, int32_t b)
     }
     {
         /* No overflow, so the sum is representable and the conversion exact. */
-        int32_t exact = (top_byte(sum) & 0x80u) ? -(int32_t)(~sum) - 1 : (int32_t)sum;
+        int32_t exact = (sum >= 0x80000000u) ? -(int32_t)(~sum) - 1 : (int32_t)sum;
 
-        if (!within_2_30(exact)) {
+        if (!PID_WITHIN_2_30(exact)) {
             return (exact < 0) ? -PID_DECISIVE : PID_DECISIVE;
         }
         return exact;
@@ -597,15 +599,22 @@ PID_INLINE void clear_optional_history(pid_state_t *state)
 }
 
 /*
- * clamp(value·2^shift, low, high), floored where shift < 0, for |value| < 2^62 and |low|, |high| <= 2^61:
- * a value scaled up is first brought within one unit of the limits scaled down, so it stays below 2^62.
+ * clamp(value·2^shift, low, high), floored where shift < 0, for any value and |low|, |high| <= 2^61. Scaled
+ * up a bit at a time, within the limits widened to include 0: a value past one of them stays past it as
+ * it doubles, so the result is the same, and each doubling stays below 2^62 where an analyser sees it.
  * Out of line: only the step of a change of scaling, which is rare and not timed, uses it.
  */
 PID_NOINLINE PID_MAYBE_UNUSED static int64_t rescale_within(int64_t value, int8_t shift, int64_t low, int64_t high)
 {
     if (shift > 0) {
-        value = clamp_int64(value, (low >> shift) - 1, (high >> shift) + 1);
-        value = scale_up(value, shift);
+        int64_t lowest = (low < 0) ? low : 0;
+        int64_t highest = (high > 0) ? high : 0;
+        int8_t bit;
+
+        value = clamp_int64(value, lowest, highest);
+        for (bit = 0; bit < shift; bit++) {
+            value = clamp_int64(value * 2, lowest, highest);
+        }
     } else {
         value >>= -shift;
     }

@@ -416,6 +416,7 @@ pid_step:
     ldd  FLAGS_IN, Z+FLAGS
     sbrc FLAGS_IN, 1
     rjmp LOCAL(special)
+LOCAL(automatic):
     SAVE
     /* Before the subtractions: clr changes S. */
     clr  zero
@@ -729,6 +730,20 @@ LOCAL(special):
     mov  r30, r0
     ijmp
     .size pid_step, .-pid_step
+
+    /*
+     * pid_automatic_step(): pid_step() past the hand-over, for the mode-change step, so that no function
+     * calls itself. In its own section: a firmware with no mode change links none of it.
+     */
+    .section .text.pid_automatic_step, "ax", @progbits
+    .global pid_automatic_step
+    .type   pid_automatic_step, @function
+pid_automatic_step:
+    movw r30, STATE_LO
+    ldd  FLAGS_IN, Z+FLAGS
+    XJMP LOCAL(automatic)
+    .size pid_automatic_step, .-pid_automatic_step
+    .text
 
 
 /* The next layout's pass defines these anew. */

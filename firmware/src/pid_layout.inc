@@ -26,6 +26,16 @@ void pid_init(pid_state_t *state, const pid_params_t *params)
 /* The two calls that make pid_step() hand over to the mode-change step: each names it, pid_step() does not. */
 int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measurement);
 
+/*
+ * pid_step() without the hand-over: what the mode-change step runs, so that no function calls itself,
+ * directly or through the state, and an analyser follows every call. The kernel's is its second entry.
+ */
+#if PID_ASSEMBLY_STEP
+int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
+#else
+static int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
+#endif
+
 pid_status_t pid_set_params(pid_state_t *state, const pid_params_t *params)
 {
     /* The layout's own shifts are compared with the parameters' where they are fixed, unused elsewhere. */

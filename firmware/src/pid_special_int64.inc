@@ -43,7 +43,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #if PID_HAS_RUN_TIME_SCALING
     if (scaling_pending(state, PID_LAYOUT_OPTIONS)) {
         if (!(state->flags & PID_FLAG_MANUAL)) {
-            return change_scaling(state, setpoint, measurement, pid_step, proportional_term, PID_LAYOUT_OPTIONS);
+            return change_scaling(state, setpoint, measurement, pid_automatic_step, proportional_term, PID_LAYOUT_OPTIONS);
         }
         move_history(state, PID_LAYOUT_OPTIONS);
     }
@@ -70,7 +70,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
         state->flags &= (uint8_t)~(PID_FLAG_RETUNE | PID_FLAG_SPECIAL);
         swap_gains(state);
         before = state->params;
-        output = pid_step(state, setpoint, measurement);
+        output = pid_automatic_step(state, setpoint, measurement);
         swap_gains(state);
         change = proportional_term(&before, setpoint, measurement) -
                  proportional_term(&state->params, setpoint, measurement);
@@ -78,7 +78,7 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
         return output;
     }
     state->flags &= (uint8_t)~PID_FLAG_SPECIAL;
-    return pid_step(state, setpoint, measurement);
+    return pid_automatic_step(state, setpoint, measurement);
 }
 
 #endif /* !PID_KERNEL_FEATURES */

@@ -13,22 +13,25 @@
  */
 static int32_t integrate_within(const pid_params_t *params, int32_t integral, int32_t increment)
 {
-    if (!within_2_30(increment)) {
+    if (!PID_WITHIN_2_30(increment)) {
         return (increment < 0) ? params->integral_min : params->integral_max;
     }
-    integral += increment;
+    /* The sum in each branch, where an analyser knows the increment's sign. */
     if (increment < 0) {
+        integral += increment;
         return (integral < params->integral_min) ? params->integral_min : integral;
     }
+    integral += increment;
     return (integral > params->integral_max) ? params->integral_max : integral;
 }
 
 /*
  * Stops gcc from carrying values loaded before this point past it: values that
  * are cheaper to read again from the state than to keep in saved registers
- * through a multiply. It changes no result.
+ * through a multiply. It changes no result, so an analyser (Frama-C defines
+ * __FRAMAC__) reads it as nothing.
  */
-#if defined(__GNUC__)
+#if defined(__GNUC__) && !defined(__FRAMAC__)
 #define PID_COMPILER_BARRIER() __asm__ __volatile__("" ::: "memory")
 #else
 #define PID_COMPILER_BARRIER() ((void)0)
@@ -46,16 +49,13 @@ static int32_t integrate_within(const pid_params_t *params, int32_t integral, in
  *   2^31.
  * So every value below is exact and the result equals the model's formula.
  */
-int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+static int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
     pid_difference_t error;
     int32_t sum;
     int32_t integral;
 
-    if (state->flags & PID_FLAG_SPECIAL) {
-        return hand_over(state, setpoint, measurement);
-    }
     /*
      * The differences and the history first, so no input lives through a multiply; then D, and P
      * added to it, as the kernel does: only that sum and the error live through the next product,
@@ -124,5 +124,14 @@ above_max:
 }
 
 #undef PID_COMPILER_BARRIER
+
+/* The hand-over to the mode-change step, then the automatic step. */
+int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    if (!(state->flags & PID_FLAG_SPECIAL)) {
+        return pid_automatic_step(state, setpoint, measurement);
+    }
+    return hand_over(state, setpoint, measurement);
+}
 
 #endif /* PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

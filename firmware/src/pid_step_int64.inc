@@ -5,16 +5,13 @@
  */
 #if !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP
 
-int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+static int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
 {
     const pid_params_t *params = &state->params;
     int32_t error = PID_DIRECTION((int32_t)setpoint - measurement);
     int32_t limited;
     int32_t total;
 
-    if (state->flags & PID_FLAG_SPECIAL) {
-        return hand_over(state, setpoint, measurement);
-    }
     limited = limited_terms(state, setpoint, measurement);
     if (PID_ANTI_WINDUP == PID_ANTI_WINDUP_BACK_CALCULATION ||
         (PID_INTEGRAL_ACTION && !pushes_further(state->flags, (uint8_t)(error < 0)))) {
@@ -46,6 +43,15 @@ int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
     }
     state->flags = PID_FLAG_HAS_LAST;
     return (int16_t)((total + PID_HALF_STEP_IN(params)) >> PID_SUM_SHIFT_IN(params));
+}
+
+/* The hand-over to the mode-change step, then the automatic step. */
+int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    if (!(state->flags & PID_FLAG_SPECIAL)) {
+        return pid_automatic_step(state, setpoint, measurement);
+    }
+    return hand_over(state, setpoint, measurement);
 }
 
 #endif /* !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

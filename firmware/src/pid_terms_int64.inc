@@ -38,8 +38,17 @@ PID_INLINE int32_t filter_step(pid_state_t *state, int32_t target)
     uint16_t product_low = (uint16_t)((uint32_t)(uint16_t)(uint32_t)distance * params->filter_factor);
     uint16_t taken = (uint16_t)(((uint32_t)fraction * params->filter_factor + 0xFFFFu) >> 16);
     int32_t low = (int32_t)fraction + product_low - taken;
+    int32_t moved;
 
-    state->derivative += scale_by_fraction(distance, params->filter_factor) + (low >> 16);
+    /* The state moves part of the way to the target, so the sum stays within ±(2^30 − 1). An analyser sees
+     * the two ranges but not that relation: the sum is formed unsigned (defined for any operands) and kept
+     * within [−2^30, 2^30), which changes nothing and bounds the next distance below 2^31 all the same. */
+    moved = (int32_t)((uint32_t)state->derivative +
+                      (uint32_t)(scale_by_fraction(distance, params->filter_factor) + (low >> 16)));
+    if (!PID_WITHIN_2_30(moved)) {
+        moved = (moved < 0) ? -PID_DECISIVE : PID_DECISIVE - 1;
+    }
+    state->derivative = moved;
     state->derivative_fraction = (uint16_t)((uint32_t)low & 0xFFFFu);
     return state->derivative;
 #else
@@ -173,7 +182,13 @@ PID_INLINE void integrate_increment(pid_state_t *state, int32_t increment)
 /* floor(integral / 2^PID_INTEGRAL_SHIFT_DOWN): within ±2^29, the limits in the sum's units. */
 PID_INLINE int32_t integral_in_sum(const pid_state_t *state)
 {
-#if PID_WIDE_INTEGRAL
+#if PID_WIDE_INTEGRAL && !PID_FIXED_SCALING
+    /* Within ±2^29, since the integral is within its limits scaled by this shift, so the narrowing is
+     * exact. An analyser does not relate the limits' shift to this one: the clamp, which changes nothing,
+     * bounds the sum it goes into for it. */
+    return clamp_int32((int32_t)(state->wide_integral >> PID_INTEGRAL_SHIFT_IN(&state->params)),
+                       -PID_INTEGRAL_LIMIT, PID_INTEGRAL_LIMIT);
+#elif PID_WIDE_INTEGRAL
     return (int32_t)(state->wide_integral >> PID_INTEGRAL_SHIFT_IN(&state->params));
 #else
     return state->integral >> PID_INTEGRAL_SHIFT_IN(&state->params);

@@ -295,10 +295,13 @@ def measure_size(config: ReportConfig, target: Target) -> SizeRow:
     # The hand-over to C for manual mode and gain changes is not part of the automatic step; it is counted apart.
     closure = avrbuild.function_closure(elf, "pid_step_l0", exclude={"pid_step_special_l0"})
     special = avrbuild.function_closure(elf, "pid_step_special_l0")
-    helpers = {name: size for name, size in sorted(closure.items()) if name != "pid_step_l0"}
+    # The C step's work is its automatic step, which pid_step() jumps to past the hand-over: both are the step.
+    own = ("pid_step_l0", "pid_automatic_step_l0")
+    helpers = {name: size for name, size in sorted(closure.items()) if name not in own}
     symbols = avrbuild.symbols(elf)
     # The vector runner holds a static pid_state_t per controller: the array's size over their count.
-    return SizeRow(config.name, target.label, target.flags, closure["pid_step_l0"], sum(closure.values()), helpers,
+    return SizeRow(config.name, target.label, target.flags, sum(closure.get(name, 0) for name in own),
+                   sum(closure.values()), helpers,
                    sum(size for name, size in special.items() if name not in closure),
                    symbols["controllers"].size // header_module.controller_count(header_path),
                    symbols["runner_params"].size)

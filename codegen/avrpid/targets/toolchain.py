@@ -13,12 +13,16 @@ ARDUINO_PACKAGES = ("arduino-builder", "arduino-core-avr")
 ARDUINO_APT_COMMAND = f"apt-get update && apt-get install -y {' '.join(ARDUINO_PACKAGES)}"
 #: clang and its sanitizer runtime: the host tests build pid.c under clang's UBSan beside gcc's.
 HOST_PACKAGES = ("clang", "libclang-rt-14-dev")
-#: The build packages `invoke setup` installs: the AVR toolchain, the Arduino builder and core, and clang.
-PACKAGES = AVR_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES
+#: Frama-C and its Eva plug-in: `invoke prove`; require_frama_c() checks it.
+PROOF_PACKAGES = ("frama-c-base",)
+PROOF_APT_COMMAND = f"apt-get update && apt-get install -y {' '.join(PROOF_PACKAGES)}"
+#: The build packages `invoke setup` installs: the AVR toolchain, the Arduino builder and core, clang and
+#: Frama-C.
+PACKAGES = AVR_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES + PROOF_PACKAGES
 #: Only the report's browser test needs these; `invoke setup` installs them with the toolchain.
 BROWSER_PACKAGES = ("chromium",)
 SETUP_COMMAND = ("apt-get update && apt-get install -y "
-                 f"{' '.join(AVR_PACKAGES + BROWSER_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES)}")
+                 f"{' '.join(AVR_PACKAGES + BROWSER_PACKAGES + ARDUINO_PACKAGES + HOST_PACKAGES + PROOF_PACKAGES)}")
 
 #: What each package provides that avrpid uses: a program on PATH or a file.
 _EVIDENCE = {
@@ -31,6 +35,7 @@ _EVIDENCE = {
     "arduino-builder": "arduino-builder",
     "arduino-core-avr": "/usr/share/arduino/hardware/arduino/avr/platform.txt",
     "clang": "clang",
+    "frama-c-base": "frama-c",
     "libclang-rt-14-dev": "/usr/lib/llvm-14/lib/clang/14.0.6/lib/linux/libclang_rt.ubsan_standalone-x86_64.so",
 }
 
@@ -66,3 +71,10 @@ def require_arduino() -> None:
             f"the Arduino build tools are missing ({' '.join(missing)}). "
             f"Run `invoke setup` as root, or: sudo sh -c '{ARDUINO_APT_COMMAND}'"
         )
+
+
+def require_frama_c() -> None:
+    """Raise ToolchainMissing, with the install command, unless Frama-C is present."""
+    if missing_packages(PROOF_PACKAGES):
+        raise ToolchainMissing(f"Frama-C is missing (Debian's frama-c-base). Run `invoke setup` as root, or: "
+                               f"sudo sh -c '{PROOF_APT_COMMAND}'")

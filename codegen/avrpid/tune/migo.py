@@ -149,6 +149,9 @@ def design(plant: Plant, sample_period: float, ms: float, start: tuple[float, fl
             grid = grid[grid <= nyquist]
             continue
         gained = candidate[1] - x[1]
+        if gained <= 0:
+            # No better than the last accepted point: a step from it that lost ground, kept out.
+            break
         x = candidate
         if gained < CONVERGED:
             break
