@@ -262,6 +262,8 @@ PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t va
         return;
     }
     decisive = (int32_t)1 << (30 - shift);
+    /* For an analyser: each shift apart, so that it sees |value·2^shift| < 2^30 below. */
+    /*@ split shift; */
     if (value >= decisive) {
         state->integral = params->integral_max;
     } else if (value <= -decisive) {

@@ -22,6 +22,8 @@ static void add_scaled(pid_state_t *state, int32_t value)
     const uint8_t shift = PID_INTEGRAL_SHIFT_IN(&state->params);
     const int32_t decisive = (int32_t)1 << (30 - shift);
 
+    /* For an analyser: each shift apart, so that it sees |value·2^shift| < 2^30 below. */
+    /*@ split shift; */
     if (value >= decisive) {
         state->integral = state->params.integral_max;
     } else if (value <= -decisive) {

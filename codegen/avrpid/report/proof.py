@@ -54,6 +54,12 @@ PROOF_CONFIGS: tuple[tuple[str, Path], ...] = (
     ("integral 16 bits finer", REPO / "host_tests" / "configs" / "fine_integral.toml"),
     ("full int16 range", REPO / "host_tests" / "configs" / "full_range.toml"),
     ("slow loop", REPO / "host_tests" / "configs" / "slow.toml"),
+    ("weights without a filter, back-calculation, run-time scaling", FIRMWARE / "proof" / "weights_run_time.toml"),
+    ("reverse-acting, b = 0, c = 1, filter, back-calculation, 64-bit integral",
+     FIRMWARE / "proof" / "reverse_filtered.toml"),
+    ("filter, back-calculation, 64-bit integral, run-time scaling", FIRMWARE / "proof" / "tracking_run_time.toml"),
+    ("the kernel's features, run-time scaling", FIRMWARE / "proof" / "kernel_run_time.toml"),
+    ("the kernel's features, 64-bit integral, run-time scaling", FIRMWARE / "proof" / "kernel_run_time_wide.toml"),
 )
 
 
@@ -121,6 +127,9 @@ def eva_command(run: ProofRun, harness: Path = HARNESS, source_directory: Path =
         "frama-c", "-machdep", run.machdep, f"-cpp-extra-args={defines}",
         *map(str, _sources(source_directory)), str(harness),
         "-eva", "-eva-precision", str(EVA_PRECISION),
+        # The equality domain keeps what a branch learns of an expression (value < 2^(30 − shift)) for the
+        # same expression later, each split shift apart.
+        "-eva-domains", "cvalue,equality,symbolic-locations",
         # pid_set_params() refuses another scaling where it is fixed and changes nothing: its states that
         # succeeded and those that did not stay apart, as the harness keeps those of each set of flags.
         "-eva-split-return-function", f"set_params_any_layout:0,pid_set_params_l{run.layout}:0",
