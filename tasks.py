@@ -221,7 +221,7 @@ def bench(c: Context) -> None:
 
 
 @task
-def prove(c: Context, again: bool = False) -> None:
+def prove(c: Context, again: bool = False, config_file: str = "") -> None:
     """Prove the portable C free of runtime errors with Frama-C's Eva (proof.PROOF_CONFIGS: every feature
     set, each layout, with AVR's 16-bit int and with the host's), gains-to-parameters included.
 
@@ -229,17 +229,26 @@ def prove(c: Context, again: bool = False) -> None:
     Frama-C, finds no recursion and reaches every function gcc compiles for its feature set. Writes
     build/reports/proof.json, whose table `invoke docs` puts in docs/verification.md. Where proof.json
     was made from the same sources, headers, Frama-C and gcc, its runs stand (Eva is deterministic);
-    --again analyses anew.
+    --again analyses anew. With --config-file F, the same proof for your own configuration instead, every
+    layout with both machdeps (proof.json is left as it is).
     """
+    from avrpid.gen import config
+    from avrpid.gen.generator import UsageError
     from avrpid.report import proof
 
     try:
         toolchain.require_frama_c()
-        results = proof.current_results(again)
-    except (toolchain.ToolchainMissing, proof.ProofUnavailable) as error:
+        if config_file:
+            results = proof.prove_all(configs=((Path(config_file).stem, Path(config_file)),))
+        else:
+            results = proof.current_results(again)
+    except config.ConfigError as error:
+        raise Exit(f"avrpid: error: {config_file}: {error}", code=2) from None
+    except (toolchain.ToolchainMissing, proof.ProofUnavailable, UsageError) as error:
         raise Exit(f"avrpid: {error}", code=2) from None
     print(proof.text_report(results))
-    print(f"-> {_relative(proof.PROOF_JSON)}")
+    if not config_file:
+        print(f"-> {_relative(proof.PROOF_JSON)}")
     problems = proof.failures(results)
     if problems:
         raise Exit("avrpid: proof failed:\n  " + "\n  ".join(problems), code=1)

@@ -4,6 +4,8 @@ runs, and the checks catch what they exist for: a real overflow, recursion, a fu
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -83,3 +85,18 @@ def test_a_function_the_harness_never_reaches_fails_the_proof(tmp_path: Path) ->
     result = proof.prove(proof.ProofRun("default", DEFAULT, 0, "x86_16"), harness=harness)
     group = proof.by_config([result])[0]
     assert result.alarms == 0 and "pid_set_manual_l0" in group.missed and not group.proven
+
+
+def test_a_configuration_of_ones_own_is_proven_and_a_missing_one_exits_2(tmp_path: Path) -> None:
+    """`invoke prove --config-file F`: every layout of the user's header, with both machdeps."""
+    toolchain.require_frama_c()
+    own = tmp_path / "heater.toml"
+    own.write_text("[pid]\nsample_period = 0.5\nkp = 8.0\nti = 120.0\ntd = 10.0\nn = 5\n"
+                   "[output]\nmin = 0\nmax = 255\n", encoding="utf-8")
+    results = proof.prove_all(configs=(("heater", own),))
+    assert {result.machdep for result in results} == set(proof.MACHDEPS)
+    assert proof.failures(results) == [] and all(result.alarms == 0 for result in results)
+    missing = tmp_path / "missing.toml"
+    completed = subprocess.run([sys.executable, "-m", "invoke", "prove", "--config-file", str(missing)],
+                               cwd=proof.REPO, capture_output=True, text=True, check=False)
+    assert completed.returncode == 2 and str(missing) in completed.stderr

@@ -90,9 +90,24 @@ class ProofResult:
     seconds: float
 
 
+def _name(config_path: Path) -> str:
+    """The folder and log name of a configuration's runs: its stem, or for one not in PROOF_CONFIGS (a
+    user's, `invoke prove --config-file`), one that no other file shares."""
+    if any(config_path.resolve() == path.resolve() for _, path in PROOF_CONFIGS):
+        return config_path.stem
+    return f"own-{config_path.stem}-{hashlib.sha256(str(config_path.resolve()).encode()).hexdigest()[:8]}"
+
+
+def _shown(config_path: Path) -> str:
+    try:
+        return config_path.resolve().relative_to(REPO).as_posix()
+    except ValueError:
+        return str(config_path)
+
+
 def header_for(config_path: Path) -> Path:
     """The configuration's pid_config.h, as `avrpid gen` writes it, under build/proof/."""
-    output = BUILD / "proof" / config_path.stem / "pid_config.h"
+    output = BUILD / "proof" / _name(config_path) / "pid_config.h"
     output.parent.mkdir(parents=True, exist_ok=True)
     generator.generate(config_path, output)
     return output
@@ -102,9 +117,9 @@ def layout_count(header: Path) -> int:
     return len(re.findall(r"^#define PID_L\d+_SUM_SHIFT ", header.read_text(encoding="utf-8"), re.MULTILINE))
 
 
-def runs() -> list[ProofRun]:
+def runs(configs: tuple[tuple[str, Path], ...] = PROOF_CONFIGS) -> list[ProofRun]:
     """Every run: each layout of each configuration, with each machdep."""
-    return [ProofRun(title, path, layout, machdep) for title, path in PROOF_CONFIGS
+    return [ProofRun(title, path, layout, machdep) for title, path in configs
             for layout in range(layout_count(header_for(path))) for machdep in MACHDEPS]
 
 
@@ -219,14 +234,14 @@ def prove(run: ProofRun, harness: Path = HARNESS, source_directory: Path = SOURC
         raise ProofUnavailable("frama-c is not installed (Debian's frama-c-base; `invoke setup`)") from error
     seconds = time.monotonic() - started
     log = completed.stdout + completed.stderr
-    log_path = BUILD / "proof" / f"{run.config.stem}_l{run.layout}_{run.machdep}.log"
+    log_path = BUILD / "proof" / f"{_name(run.config)}_l{run.layout}_{run.machdep}.log"
     if source_directory != SOURCE_DIRECTORY or harness != HARNESS:
         log_path = log_path.with_suffix(".variant.log")
     log_path.write_text(log, encoding="utf-8")
     if completed.returncode != 0 and _ALARMS.search(log) is None:
         raise ProofUnavailable(f"frama-c failed (exit {completed.returncode}); see {log_path}:\n{log[-3000:]}")
     alarms, unproven, messages, recursion, reached = parse(log)
-    return ProofResult(run.feature_set, run.config.relative_to(REPO).as_posix(), run.layout, run.machdep, alarms,
+    return ProofResult(run.feature_set, _shown(run.config), run.layout, run.machdep, alarms,
                        unproven, messages, recursion, compiled_functions(header, source_directory), reached,
                        round(seconds, 1))
 
@@ -258,9 +273,11 @@ def require_tools() -> None:
                                "the host's gcc compiles (Debian's gcc and binutils)")
 
 
-def prove_all(jobs: int = JOBS) -> list[ProofResult]:
+def prove_all(jobs: int = JOBS, configs: tuple[tuple[str, Path], ...] = PROOF_CONFIGS) -> list[ProofResult]:
+    """Every run of ``configs`` (the product's by default; `invoke prove --config-file` passes one of a
+    user's), ``jobs`` at a time."""
     require_tools()
-    every = runs()
+    every = runs(configs)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         return list(pool.map(prove, every))
 
@@ -338,9 +355,18 @@ def _reached(group: ConfigProof) -> str:
     return f"{len(set(group.compiled) & set(group.reached))} of {len(group.compiled)}"
 
 
+def frama_c_version() -> str:
+    return _version(["frama-c", "-version"]).strip() or "missing"
+
+
 def table(results: list[ProofResult]) -> str:
-    """The Markdown table of runs, in docs/verification.md."""
-    lines = ["| feature set | configuration | machdep | alarms | functions reached | time |",
+    """The Markdown table of runs, in docs/verification.md, after the Frama-C version that made them."""
+    unproven = sum(result.unproven for result in results)
+    messages = sum(result.messages for result in results)
+    recursive = sum(result.recursion for result in results)
+    lines = [f"Frama-C {frama_c_version()}; {len(results)} runs, with {unproven} unproven properties, {messages} "
+             f"errors or warnings of Frama-C and {recursive} recursions in all:", "",
+             "| feature set | configuration | machdep | alarms | functions reached | time |",
              "|---|---|---|---:|---:|---:|"]
     for group in by_config(results):
         lines.append(f"| {group.feature_set} | `{group.config}` | {group.machdep} | {group.alarms} | "
