@@ -246,31 +246,17 @@ typedef struct {
 
 /*
  * The integral = clamp(base + value·2^shift, its limits), base 0 or (keep) the integral, for |value| <=
- * 2^30 in the sum's units. A 32-bit integral in int32: a shifted value of 2^30 or more outweighs any
- * integral (|limits| <= 2^29), so it goes to the limit by its sign; its shift is at most 29 (the sum's
- * and the integral's together, which the generated header's checks and normalise_scaling() keep so),
- * so 1 << (30 − shift) is defined. A 64-bit one in int64: |integral| <= 2^61 and the shifted value <=
- * 2^62, below 2^63.
+ * 2^30 in the sum's units. A 32-bit integral by integrate_scaled(): its shift is at most 29 (the sum's
+ * and the integral's together, which the generated header's checks and normalise_scaling() keep so). A
+ * 64-bit one in int64: |integral| <= 2^61 and the shifted value <= 2^62, below 2^63.
  */
 PID_INLINE void add_to_any_integral(pid_state_t *state, uint8_t keep, int32_t value, uint8_t shift, uint8_t options)
 {
-    const pid_params_t *params = &state->params;
-    int32_t decisive;
-
     if (has_kernel_option(options, PID_OPTION_WIDE_INTEGRAL)) {
         settle_wide_integral(state, (keep ? wide_integral_of(state) : 0) + scale_up(value, shift));
         return;
     }
-    decisive = (int32_t)1 << (30 - shift);
-    /* For an analyser: each shift apart, so that it sees |value·2^shift| < 2^30 below. */
-    /*@ split shift; */
-    if (value >= decisive) {
-        state->integral = params->integral_max;
-    } else if (value <= -decisive) {
-        state->integral = params->integral_min;
-    } else {
-        state->integral = integrate(params, keep ? state->integral : 0, value * ((int32_t)1 << shift));
-    }
+    state->integral = integrate_scaled(&state->params, keep ? state->integral : 0, value, shift);
 }
 
 /*

@@ -361,6 +361,26 @@ PID_INLINE int32_t integrate(const pid_params_t *params, int32_t integral, int32
 }
 
 /*
+ * clamp(integral + value·2^shift, limits) for a value in the sum's units and shift <= 29: a shifted value
+ * of 2^30 or more outweighs any integral (|limits| <= 2^29 in those units), so it goes to the limit by
+ * its sign, and 1 << (30 − shift) is defined; below that the product is below 2^30.
+ */
+PID_INLINE int32_t integrate_scaled(const pid_params_t *params, int32_t integral, int32_t value, uint8_t shift)
+{
+    const int32_t decisive = (int32_t)1 << (30 - shift);
+
+    /* For an analyser: each shift apart, so that it sees |value·2^shift| < 2^30 below. */
+    /*@ split shift; */
+    if (value >= decisive) {
+        return params->integral_max;
+    }
+    if (value <= -decisive) {
+        return params->integral_min;
+    }
+    return integrate(params, integral, value * ((int32_t)1 << shift));
+}
+
+/*
  * floor(value·fraction / 2^16) for |value| <= 2^31 − 1 and fraction 0..65535, without a 64-bit
  * multiply: value = high·2^16 + low with low 0..65535, and the low part's share is non-negative,
  * so the floor splits. The result lies between 0 and value.

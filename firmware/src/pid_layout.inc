@@ -34,6 +34,16 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
 #else
 static int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t measurement);
+
+/* The C step of every layout the kernel does not run: the hand-over to the mode-change step, then the
+ * automatic step (pid_step_int32.inc's or pid_step_int64.inc's). */
+int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
+{
+    if (!(state->flags & PID_FLAG_SPECIAL)) {
+        return pid_automatic_step(state, setpoint, measurement);
+    }
+    return hand_over(state, setpoint, measurement);
+}
 #endif
 
 pid_status_t pid_set_params(pid_state_t *state, const pid_params_t *params)

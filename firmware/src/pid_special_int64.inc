@@ -10,27 +10,16 @@
 
 /*
  * The integral plus value·2^PID_INTEGRAL_SHIFT_DOWN for |value| <= 2^30, value in the sum's units: a
- * 32-bit integral in int32 (a shifted value of 2^30 or more outweighs any integral, |limits| <= 2^29
- * in those units, so it goes to the limit by its sign), a 64-bit one in int64 (|integral| <= 2^61 and
- * the shifted value <= 2^62: below 2^63).
+ * 32-bit integral by integrate_scaled(), a 64-bit one in int64 (|integral| <= 2^61 and the shifted value
+ * <= 2^62: below 2^63).
  */
 static void add_scaled(pid_state_t *state, int32_t value)
 {
 #if PID_WIDE_INTEGRAL
     settle_integral(state, state->wide_integral + scale_up(value, PID_INTEGRAL_SHIFT_IN(&state->params)));
 #else
-    const uint8_t shift = PID_INTEGRAL_SHIFT_IN(&state->params);
-    const int32_t decisive = (int32_t)1 << (30 - shift);
-
-    /* For an analyser: each shift apart, so that it sees |value·2^shift| < 2^30 below. */
-    /*@ split shift; */
-    if (value >= decisive) {
-        state->integral = state->params.integral_max;
-    } else if (value <= -decisive) {
-        state->integral = state->params.integral_min;
-    } else {
-        state->integral = integrate(&state->params, state->integral, value * ((int32_t)1 << shift));
-    }
+    state->integral = integrate_scaled(&state->params, state->integral, value,
+                                       PID_INTEGRAL_SHIFT_IN(&state->params));
 #endif
 }
 
@@ -45,7 +34,8 @@ int16_t pid_step_special(pid_state_t *state, int16_t setpoint, int16_t measureme
 #if PID_HAS_RUN_TIME_SCALING
     if (scaling_pending(state, PID_LAYOUT_OPTIONS)) {
         if (!(state->flags & PID_FLAG_MANUAL)) {
-            return change_scaling(state, setpoint, measurement, pid_automatic_step, proportional_term, PID_LAYOUT_OPTIONS);
+            return change_scaling(state, setpoint, measurement, pid_automatic_step, proportional_term,
+                                  PID_LAYOUT_OPTIONS);
         }
         move_history(state, PID_LAYOUT_OPTIONS);
     }

@@ -24,8 +24,8 @@ PID_MAYBE_UNUSED static int64_t kernel_proportional_term(const pid_params_t *par
 #endif
 
 static const pid_kernel_layout_t kernel_layout = {
-    pid_automatic_step, PID_KERNEL_PROPORTIONAL PID_SUM_SHIFT, PID_P_SHIFT_DOWN, PID_D_SHIFT_DOWN, PID_INTEGRAL_SHIFT_DOWN,
-    PID_LAYOUT_OPTIONS,
+    pid_automatic_step, PID_KERNEL_PROPORTIONAL PID_SUM_SHIFT, PID_P_SHIFT_DOWN, PID_D_SHIFT_DOWN,
+    PID_INTEGRAL_SHIFT_DOWN, PID_LAYOUT_OPTIONS,
 };
 #undef PID_KERNEL_PROPORTIONAL
 

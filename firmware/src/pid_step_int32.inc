@@ -125,13 +125,4 @@ above_max:
 
 #undef PID_COMPILER_BARRIER
 
-/* The hand-over to the mode-change step, then the automatic step. */
-int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
-{
-    if (!(state->flags & PID_FLAG_SPECIAL)) {
-        return pid_automatic_step(state, setpoint, measurement);
-    }
-    return hand_over(state, setpoint, measurement);
-}
-
 #endif /* PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

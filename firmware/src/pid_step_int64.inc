@@ -45,13 +45,4 @@ static int16_t pid_automatic_step(pid_state_t *state, int16_t setpoint, int16_t 
     return (int16_t)((total + PID_HALF_STEP_IN(params)) >> PID_SUM_SHIFT_IN(params));
 }
 
-/* The hand-over to the mode-change step, then the automatic step. */
-int16_t pid_step(pid_state_t *state, int16_t setpoint, int16_t measurement)
-{
-    if (!(state->flags & PID_FLAG_SPECIAL)) {
-        return pid_automatic_step(state, setpoint, measurement);
-    }
-    return hand_over(state, setpoint, measurement);
-}
-
 #endif /* !PID_KERNEL_LAYOUT && !PID_ASSEMBLY_STEP */

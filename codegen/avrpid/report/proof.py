@@ -13,6 +13,7 @@ header, emits no code for them, out of line or inlined).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import re
@@ -179,7 +180,17 @@ def compiled_functions(header: Path, source_directory: Path = SOURCE_DIRECTORY) 
     """The library's functions gcc emits for the header's feature sets: out of line or inlined somewhere.
 
     Built for the host at -O1 without optional inlining, so each function gcc keeps appears in its debug
-    information as a function with code or as an inlined instance."""
+    information as a function with code or as an inlined instance. Once per header and sources: the runs
+    of one configuration with each machdep, and of each of its layouts, share it."""
+    contents = hashlib.sha256(header.read_bytes())
+    for path in sorted(source_directory.iterdir()):
+        contents.update(path.read_bytes())
+    return _compiled_functions(header, source_directory, contents.hexdigest())
+
+
+@functools.cache
+def _compiled_functions(header: Path, source_directory: Path, contents: str) -> tuple[str, ...]:
+    """compiled_functions(); ``contents``, the digest of what gcc reads, only keys the cache."""
     names: set[str] = set()
     with tempfile.TemporaryDirectory() as directory:
         for source in _sources(source_directory):
