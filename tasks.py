@@ -190,9 +190,10 @@ def docs(c: Context) -> None:
     docs/performance.md and README.md's performance table from that JSON, and docs/accuracy.md and
     README.md's accuracy line from the closed loops, docs/tuning.md's acceptance table, and
     docs/verification.md's table of proof runs from build/reports/proof.json (proving anew where the
-    sources changed since). The tests check each against a fresh measurement."""
+    sources changed since), and docs/autotune.md's tables from the autotuning scenarios in the loop. The
+    tests check each against a fresh measurement."""
     from avrpid.gen import header
-    from avrpid.report import accuracy, proof
+    from avrpid.report import accuracy, autotune_report, proof
     from avrpid.report import docs as documents
 
     documents.measure()
@@ -207,6 +208,7 @@ def docs(c: Context) -> None:
     except proof.ProofUnavailable as error:
         raise Exit(f"avrpid: {error}", code=2) from None
     print(f"docs: docs/verification.md's proof table {'rewritten' if changed else 'unchanged'}")
+    print(f"docs: docs/autotune.md's tables {'rewritten' if autotune_report.write_docs() else 'unchanged'}")
 
 
 @task(pre=[check_toolchain])

@@ -58,7 +58,8 @@ def test_source_and_include_folders_are_the_firmware_s(manifest: dict[str, Any])
 
 def test_the_filter_selects_exactly_the_library_s_units(manifest: dict[str, Any]) -> None:
     build = manifest["build"]
-    assert platformio_sources(REPO / build["srcDir"], build["srcFilter"]) == {"pid.c", "pid_gains.c", "pid_step_avr.S"}
+    assert platformio_sources(REPO / build["srcDir"], build["srcFilter"]) == {"pid.c", "pid_gains.c", "pid_autotune.c",
+                                                                              "pid_step_avr.S"}
     # Without the filter PlatformIO would build every source of the folder: the filter is what narrows it.
     assert platformio_sources(REPO / build["srcDir"], "+<*>") >= {"pid.c", "pid_step_avr.S"}
 

@@ -30,11 +30,15 @@ def results() -> list[proof.ProofResult]:
 def test_every_feature_set_is_proven_free_of_runtime_errors(results: list[proof.ProofResult]) -> None:
     assert proof.failures(results) == []
     assert {(result.config, result.layout, result.machdep) for result in results} == {
-        (run.config.relative_to(proof.REPO).as_posix(), run.layout, run.machdep) for run in proof.runs()}
-    # Each feature set with AVR's 16-bit int and the host's; the gains function is among what is reached.
+        (run.shown, run.layout, run.machdep) for run in proof.runs()}
+    # Each feature set with AVR's 16-bit int and the host's; the gains function is among what is reached,
+    # and the autotuner's runs reach its every step and the exact integers it shares.
     for group in proof.by_config(results):
         assert group.compiled and set(group.compiled) <= set(group.reached), group.config
-        assert {"params_from_gains_any_layout", "pid_step_special_l0", "pid_set_params_l0"} <= set(group.reached)
+        expected = ({"pid_autotune_step", "pid_autotune_gains", "pid_exact_multiply"}
+                    if group.feature_set == proof.AUTOTUNE_FEATURE_SET else
+                    {"params_from_gains_any_layout", "pid_step_special_l0", "pid_set_params_l0"})
+        assert expected <= set(group.reached)
     assert {group.machdep for group in proof.by_config(results)} == set(proof.MACHDEPS)
 
 

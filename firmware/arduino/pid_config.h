@@ -24,4 +24,9 @@
 #define pid_automatic_step_l0 pid_general_automatic_step_l0
 #define pid_set_automatic pid_general_set_automatic
 #define pid_reset_integrator pid_general_reset_integrator
+#define pid_exact_bits pid_general_exact_bits
+#define pid_exact_shift_left pid_general_exact_shift_left
+#define pid_exact_shift_right pid_general_exact_shift_right
+#define pid_exact_add pid_general_exact_add
+#define pid_exact_multiply pid_general_exact_multiply
 #endif

@@ -3,16 +3,17 @@
  * @brief pid_params_from_gains(): physical gains to a controller's parameters, on the device, exactly.
  *        Specification: avrpid.gen.gains_to_params, which the generator uses too.
  *
- * The gains arrive as single floats, but no float arithmetic is done: each float is taken apart into
- * its integer mantissa and exponent, and every factor is one ratio of products of those, rounded
- * once. The ratios are held in fixed-size unsigned integers of PID_EXACT_WORDS 32-bit words
- * (exact_t), with loops of constant bounds and no recursion, so the result is the generator's integer
- * for the same float values, bit for bit, and an analyser can bound every step.
+ * The gains arrive as single floats, but no float arithmetic is done: each float is taken apart into its
+ * integer mantissa and exponent, and every factor is one ratio of products of those, rounded once. The
+ * ratios are held in fixed-size unsigned integers of PID_EXACT_BYTES bytes (pid_exact.h's pid_exact_t,
+ * which pid_autotune.c shares), with loops of constant bounds and no recursion, so the result is the
+ * generator's integer for the same float values, bit for bit, and an analyser can bound every step.
  */
 #include <stddef.h>
 #include <string.h>
 
 #include "pid.h"
+#include "pid_exact.h"
 
 /* The stages with exact_t locals stay out of line: each frame then stays within the 63 bytes that AVR
  * reaches from a pointer in one instruction, which is what keeps the code short. */
@@ -38,9 +39,6 @@
 #define PID_GAINS_TRACKING 0x200u
 #define PID_GAINS_FIXED_SCALING 0x400u
 
-/* 224 bits: the largest product formed is Kp·(1 − b)·input, 24 + 150 + 16 bits for the smallest b. */
-#define PID_EXACT_BYTES 28
-#define PID_EXACT_BITS (8 * PID_EXACT_BYTES)
 /* quantise()'s result for anything at or above 2^17: more than any factor takes. */
 #define QUANTISE_SATURATED 0x20000UL
 /* Magnitudes of the integral's limits beyond this are refused whatever they are exactly. */
@@ -51,10 +49,7 @@
 #define FLOAT_MAGNITUDE 0x7FFFFFFFUL
 #define FLOAT_INFINITY_BITS 0x7F800000UL
 
-/* Unsigned integers of PID_EXACT_BITS, least significant byte first: bytes keep AVR's code short. */
-typedef struct {
-    uint8_t byte[PID_EXACT_BYTES];
-} exact_t;
+typedef pid_exact_t exact_t;
 
 /* num / den · 2^exponent */
 typedef struct {
@@ -106,7 +101,7 @@ static void exact_set(exact_t *value, uint32_t low)
 }
 
 /* The bit length, 0..PID_EXACT_BITS: the top byte set, then its top bit, so each count is bounded. */
-static uint16_t exact_bits(const exact_t *value)
+uint16_t pid_exact_bits(const exact_t *value)
 {
     uint8_t index = PID_EXACT_BYTES;
 
@@ -127,7 +122,7 @@ static uint16_t exact_bits(const exact_t *value)
 
 /* value·2^count, a byte at a time and then a bit at a time; the callers keep the result within
  * PID_EXACT_BITS. */
-static void exact_shift_left(exact_t *value, uint16_t count)
+void pid_exact_shift_left(exact_t *value, uint16_t count)
 {
     if (count > PID_EXACT_BITS) {
         count = PID_EXACT_BITS;
@@ -155,7 +150,7 @@ static void exact_shift_left(exact_t *value, uint16_t count)
 
 /* floor(value / 2^count), a byte at a time and then a bit at a time; returns 1 where bits set were
  * shifted out. */
-static uint8_t exact_shift_right(exact_t *value, uint16_t count)
+uint8_t pid_exact_shift_right(exact_t *value, uint16_t count)
 {
     uint8_t lost = 0;
 
@@ -191,7 +186,7 @@ static uint8_t exact_shift_right(exact_t *value, uint16_t count)
 }
 
 /* sum += addend, or with subtract, sum −= addend where sum >= addend: the carry or borrow in 16 bits. */
-static void exact_add(exact_t *sum, const exact_t *addend, uint8_t subtract)
+void pid_exact_add(exact_t *sum, const exact_t *addend, uint8_t subtract)
 {
     uint16_t carry = 0;
     uint8_t index;
@@ -231,16 +226,16 @@ static int8_t exact_compare(const exact_t *first, const exact_t *second)
 }
 
 /* value·factor, by shifts and adds (no 64-bit multiply to link); the callers keep it within the bits. */
-static void exact_multiply(exact_t *value, uint32_t factor)
+void pid_exact_multiply(exact_t *value, uint32_t factor)
 {
     exact_t product;
 
     exact_set(&product, 0);
     for (; factor != 0; factor >>= 1) {
         if (factor & 1u) {
-            exact_add(&product, value, 0);
+            pid_exact_add(&product, value, 0);
         }
-        exact_shift_left(value, 1);
+        pid_exact_shift_left(value, 1);
     }
     *value = product;
 }
@@ -262,8 +257,8 @@ GAINS_OUT_OF_LINE static uint32_t quantise(const ratio_t *ratio, int16_t shift)
 {
     exact_t num = ratio->num;
     exact_t den = ratio->den;
-    int16_t num_bits = (int16_t)exact_bits(&num);
-    int16_t den_bits = (int16_t)exact_bits(&den);
+    int16_t num_bits = (int16_t)pid_exact_bits(&num);
+    int16_t den_bits = (int16_t)pid_exact_bits(&den);
     int16_t scale = (int16_t)(ratio->exponent + shift);
     int16_t magnitude = (int16_t)(num_bits - den_bits + scale);
     uint32_t quotient = 0;
@@ -276,20 +271,20 @@ GAINS_OUT_OF_LINE static uint32_t quantise(const ratio_t *ratio, int16_t shift)
         return QUANTISE_SATURATED;
     }
     if (scale >= 0) {
-        exact_shift_left(&num, (uint16_t)scale);
+        pid_exact_shift_left(&num, (uint16_t)scale);
     } else {
-        exact_shift_left(&den, (uint16_t)-scale);
+        pid_exact_shift_left(&den, (uint16_t)-scale);
     }
-    exact_shift_left(&num, 1);
-    exact_add(&num, &den, 0);
-    exact_shift_left(&den, 19);
+    pid_exact_shift_left(&num, 1);
+    pid_exact_add(&num, &den, 0);
+    pid_exact_shift_left(&den, 19);
     for (step = 0; step < 19; step++) {
         quotient <<= 1;
         if (exact_compare(&num, &den) >= 0) {
-            exact_add(&num, &den, 1);
+            pid_exact_add(&num, &den, 1);
             quotient |= 1u;
         }
-        exact_shift_right(&den, 1);
+        pid_exact_shift_right(&den, 1);
     }
     return quotient < QUANTISE_SATURATED ? quotient : QUANTISE_SATURATED;
 }
@@ -299,7 +294,7 @@ GAINS_OUT_OF_LINE static uint32_t quantise(const ratio_t *ratio, int16_t shift)
  * 2^15, and the answer is at most 15 − x, where the search starts; at 13 − x it is below 2^14. */
 static int16_t finest_exponent(const ratio_t *ratio)
 {
-    int16_t exponent = (int16_t)(15 - ((int16_t)exact_bits(&ratio->num) - (int16_t)exact_bits(&ratio->den)) -
+    int16_t exponent = (int16_t)(15 - ((int16_t)pid_exact_bits(&ratio->num) - (int16_t)pid_exact_bits(&ratio->den)) -
                                  ratio->exponent);
     uint8_t tries;
 
@@ -318,20 +313,20 @@ GAINS_OUT_OF_LINE static uint8_t coarse(const ratio_t *ratio, int16_t shift, uin
     exact_t difference;
     int16_t scale = (int16_t)(ratio->exponent + shift);
 
-    exact_multiply(&quantised, value);
+    pid_exact_multiply(&quantised, value);
     if (scale >= 0) {
-        exact_shift_left(&exact, (uint16_t)scale);
+        pid_exact_shift_left(&exact, (uint16_t)scale);
     } else {
-        exact_shift_left(&quantised, (uint16_t)-scale);
+        pid_exact_shift_left(&quantised, (uint16_t)-scale);
     }
     if (exact_compare(&quantised, &exact) >= 0) {
         difference = quantised;
-        exact_add(&difference, &exact, 1);
+        pid_exact_add(&difference, &exact, 1);
     } else {
         difference = exact;
-        exact_add(&difference, &quantised, 1);
+        pid_exact_add(&difference, &quantised, 1);
     }
-    exact_multiply(&difference, 100);
+    pid_exact_multiply(&difference, 100);
     return (uint8_t)(exact_compare(&difference, &exact) > 0);
 }
 
@@ -372,16 +367,16 @@ GAINS_OUT_OF_LINE static int32_t add_share(int32_t base, const exact_t *magnitud
     uint32_t low;
     int32_t whole;
 
-    exact_multiply(&product, (uint32_t)(multiplier < 0 ? -multiplier : multiplier));
+    pid_exact_multiply(&product, (uint32_t)(multiplier < 0 ? -multiplier : multiplier));
     if (exponent >= 0) {
-        if (exact_bits(&product) != 0 && exact_bits(&product) + (uint16_t)exponent > 30u) {
+        if (pid_exact_bits(&product) != 0 && pid_exact_bits(&product) + (uint16_t)exponent > 30u) {
             exact_set(&product, LIMIT_SATURATED);
         }
-        exact_shift_left(&product, (uint16_t)exponent);
+        pid_exact_shift_left(&product, (uint16_t)exponent);
     } else {
-        lost = exact_shift_right(&product, (uint16_t)-exponent);
+        lost = pid_exact_shift_right(&product, (uint16_t)-exponent);
     }
-    if (exact_bits(&product) > 30u) {
+    if (pid_exact_bits(&product) > 30u) {
         exact_set(&product, LIMIT_SATURATED);
     }
     low = exact_low(&product);
@@ -417,11 +412,11 @@ GAINS_OUT_OF_LINE static pid_status_t integral_limits(gains_work_t *work, const 
         exact_set(share, 1);
         if (work->kind[FIELD_B] != KIND_ZERO) {
             exact_set(weight, b.mantissa);
-            exact_shift_left(share, (uint16_t)-b.exponent);
-            exact_add(share, weight, 1);
+            pid_exact_shift_left(share, (uint16_t)-b.exponent);
+            pid_exact_add(share, weight, 1);
             exponent = (int16_t)(exponent + b.exponent);
         }
-        exact_multiply(share, kp.mantissa);
+        pid_exact_multiply(share, kp.mantissa);
         if (features & PID_GAINS_REVERSE) {
             work->low = add_share(work->low, share, exponent, -input_high, 0);
             work->high = add_share(work->high, share, exponent, -input_low, 1);
@@ -455,9 +450,9 @@ static void per_sample_gains(gains_work_t *work)
 
     ratio_set(&work->gain[0], kp.mantissa, 1, kp.exponent);
     ratio_set(&work->gain[1], kp.mantissa, ti.mantissa, (int16_t)(kp.exponent + period.exponent - ti.exponent));
-    exact_multiply(&work->gain[1].num, period.mantissa);
+    pid_exact_multiply(&work->gain[1].num, period.mantissa);
     ratio_set(&work->gain[2], kp.mantissa, period.mantissa, (int16_t)(kp.exponent + td.exponent - period.exponent));
-    exact_multiply(&work->gain[2].num, td.mantissa);
+    pid_exact_multiply(&work->gain[2].num, td.mantissa);
     work->present[0] = (uint8_t)(work->kind[FIELD_KP] != KIND_ZERO);
     work->present[1] = (uint8_t)(work->kind[FIELD_KP] != KIND_ZERO && work->kind[FIELD_TI] != KIND_ZERO);
     work->present[2] = (uint8_t)(work->kind[FIELD_KP] != KIND_ZERO && work->kind[FIELD_TD] != KIND_ZERO);
@@ -527,9 +522,9 @@ GAINS_OPTIONAL static uint16_t filter_factor(gains_work_t *work)
     int16_t td_bits;
 
     ratio_set(step, period.mantissa, td.mantissa, 0);
-    exact_multiply(&step->num, ratio.mantissa);
-    time_bits = (int16_t)exact_bits(&step->num);
-    td_bits = (int16_t)exact_bits(&step->den);
+    pid_exact_multiply(&step->num, ratio.mantissa);
+    time_bits = (int16_t)pid_exact_bits(&step->num);
+    td_bits = (int16_t)pid_exact_bits(&step->den);
     if (work->kind[FIELD_TD] == KIND_ZERO || td_bits - time_bits + 1 + offset <= -19) {
         return PID_UNIT_FRACTION_MAX;
     }
@@ -537,11 +532,11 @@ GAINS_OPTIONAL static uint16_t filter_factor(gains_work_t *work)
         return 0;
     }
     if (offset >= 0) {
-        exact_shift_left(&step->den, (uint16_t)offset);
+        pid_exact_shift_left(&step->den, (uint16_t)offset);
     } else {
-        exact_shift_left(&step->num, (uint16_t)-offset);
+        pid_exact_shift_left(&step->num, (uint16_t)-offset);
     }
-    exact_add(&step->den, &step->num, 0);
+    pid_exact_add(&step->den, &step->num, 0);
     return unit_fraction(step);
 }
 
@@ -567,7 +562,7 @@ GAINS_OPTIONAL static int16_t weighted(gains_work_t *work, uint32_t weight_bits,
         return 0;
     }
     ratio_set(&work->scratch, weight.mantissa, 1, weight.exponent);
-    exact_multiply(&work->scratch.num, (uint32_t)factor);
+    pid_exact_multiply(&work->scratch.num, (uint32_t)factor);
     return (int16_t)quantise(&work->scratch, 0);
 }
 

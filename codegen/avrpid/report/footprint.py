@@ -14,7 +14,7 @@ from avrpid.gen import factors, header
 from avrpid.report import reports
 from avrpid.targets import avrbuild
 from avrpid.targets.avrbuild import Target
-from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, DEFAULT_CONFIG, FIRMWARE
+from avrpid.targets.paths import AUTOTUNE_SOURCE, AVR_LIBRARY_SOURCES, BUILD, DEFAULT_CONFIG, FIRMWARE
 
 #: The cascade demo's two loops, and the slow-integral PI, whose 48-bit integral makes a layout of its own.
 CASCADE = FIRMWARE / "scenarios" / "cascade" / "motor.toml"
@@ -163,6 +163,10 @@ def footprint_report() -> tuple[list[FootprintRow], str]:
                   f"quadcopter's six loops: {quadcopter_cell(rows)}\n-> {path}")
 
 
+#: The relay autotuner's row: pid_autotune.c, beyond the gains-to-parameters function it hands its gains to.
+AUTOTUNE_FLOOR = "relay autotuner: pid_autotune_* beyond pid_params_from_gains"
+
+
 @dataclass(frozen=True)
 class FlashFloor:
     """A firmware that calls some of one controller's functions, and the flash avrpid may add to it."""
@@ -187,6 +191,8 @@ FLASH_FLOORS = (
                1200, False),
     FlashFloor("Arduino general controller: pid_params_from_gains beyond init + step", GENERAL,
                ("init", "step", "params_from_gains"), 1500, False, ("init", "step")),
+    FlashFloor(AUTOTUNE_FLOOR, GENERAL, ("init", "step", "params_from_gains", "autotune"), 1536, False,
+               ("init", "step", "params_from_gains")),
 )
 
 
@@ -220,13 +226,25 @@ def floor_program(calls: tuple[str, ...] | None) -> str:
         # Gains the program never sets, so the call cannot be folded away.
         "params_from_gains": "            if (pid_params_from_gains(&program_new_params, &program_gains) == PID_OK) {\n"
                              "                pid_init(&program_state, &program_new_params);\n            }",
+        # Every autotuner call a tuning firmware makes, on an experiment the program cannot fold either.
+        "autotune": "            if (pid_autotune_start(&program_tuner, &program_experiment, program_input) == 0) {\n"
+                    "                program_output = pid_autotune_step(&program_tuner, program_input);\n"
+                    "            }\n"
+                    "            if (pid_autotune_gains(&program_tuner, PID_AUTOTUNE_RULE_ZN_PID, &program_gains) == "
+                    "PID_AUTOTUNE_DONE) {\n"
+                    "                program_output = (int16_t)pid_autotune_report(&program_tuner, program_line);\n"
+                    "            }",
     }
     occasional = [body[call] for call in calls if call not in ("init", "step")]
     return "\n".join([
-        '#include "pid.h"', *lines[1:], "static pid_state_t program_state;",
+        '#include "pid.h"', *(['#include "pid_autotune.h"'] if "autotune" in calls else []), *lines[1:],
+        "static pid_state_t program_state;",
         "static const pid_params_t program_params = PID_PARAMS_INIT;",
         *(["static pid_gains_t program_gains;", "static pid_params_t program_new_params;"]
-          if "params_from_gains" in calls else []), "", "int main(void)", "{", body["init"],
+          if "params_from_gains" in calls else []),
+        *(["pid_autotune_config_t program_experiment;", "pid_autotune_t program_tuner;",
+           "char program_line[PID_AUTOTUNE_REPORT_MAX + 1];"] if "autotune" in calls else []),
+        "", "int main(void)", "{", body["init"],
         "    for (;;) {", body["step"], *(["        if (program_input == 1) {", *occasional, "        }"]
                                          if occasional else []), "    }", "}", ""])
 
@@ -241,7 +259,8 @@ def measure_floor(floor: FlashFloor, target: Target = TARGET) -> FloorRow:
     for name, calls in (("calls", floor.calls), ("bare", floor.baseline)):
         source = directory / f"program_{name}.c"
         header.write_if_changed(source, floor_program(calls), create_directory=True)
-        sources = [*AVR_LIBRARY_SOURCES, source] if calls is not None else [source]
+        sources = [*AVR_LIBRARY_SOURCES, *([AUTOTUNE_SOURCE] if "autotune" in (calls or ()) else []), source] \
+            if calls is not None else [source]
         elf = avrbuild.compile_elf(sources, source.with_suffix(".elf"), target, [directory])
         flash[name] = avrbuild.section_sizes(elf).flash
     return FloorRow(floor.firmware, ", ".join(f"pid_{call}" for call in floor.calls), flash["calls"] - flash["bare"],

@@ -11,6 +11,7 @@ from typing import TextIO
 
 from avrpid.sim import pil, scenario
 from avrpid.targets.paths import FIRMWARE, REPORTS
+from avrpid.tune import autotune_pil
 
 SCENARIOS = FIRMWARE / "scenarios"
 
@@ -20,7 +21,7 @@ class ScenarioResult:
     scenario: scenario.Scenario
     run: pil.PilRun
     cross: pil.CrossCheck
-    references: pil.References | None  # None for a cascade, which is checked against the host only
+    references: pil.References | None  # None for a cascade or a tune, which are checked against the host
     checks: list[pil.Check]
 
     @property
@@ -35,6 +36,8 @@ def default_scenarios() -> list[Path]:
 def run_scenario(path: Path, progress: TextIO | None = sys.stderr) -> ScenarioResult:
     loaded = scenario.load(path)
     run = pil.run(loaded, progress)
+    if loaded.autotune is not None:
+        return ScenarioResult(loaded, run, autotune_pil.cross_check(run), None, autotune_pil.evaluate(run))
     cross = pil.cross_check(run)
     if loaded.outer is not None:
         return ScenarioResult(loaded, run, cross, None, pil.evaluate_cascade(run, cross, pil.cross_check_outer(run)))
@@ -53,7 +56,8 @@ def summary(results: list[ScenarioResult]) -> str:
         lines.append(
             f"{'PASS' if result.passed else 'FAIL'} {result.scenario.name}: {len(run.outputs)} samples, "
             f"{result.cross.describe(run)}; CPU load {100 * run.cpu_load:.2f} % "
-            f"({max(run.busy_cycles, default=0)} of {run.period_cycles} cycles), pid_step "
+            f"({max(run.busy_cycles, default=0)} of {run.period_cycles} cycles), "
+            f"{'pid_autotune_step' if result.scenario.autotune is not None else 'pid_step'} "
             f"{run.step_cycles.minimum}-{run.step_cycles.maximum} cycles, {run.overruns} missed samples; "
             f"{run.scenario.duration:g} s simulated in {run.wall_seconds:.2f} s ({run.realtime_factor:.0f}x real time)")
         lines += [check_line(check) for check in result.checks]

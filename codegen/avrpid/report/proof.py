@@ -26,9 +26,24 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from avrpid.gen import generator
-from avrpid.targets.paths import BUILD, FIRMWARE, INCLUDE, LIBRARY_SOURCES, REPO, REPORTS, library_files
+from avrpid.targets.paths import (
+    AUTOTUNE_SOURCE,
+    BUILD,
+    DEFAULT_CONFIG,
+    FIRMWARE,
+    GAINS_SOURCE,
+    INCLUDE,
+    LIBRARY_SOURCES,
+    REPO,
+    REPORTS,
+    library_files,
+)
 
 HARNESS = FIRMWARE / "proof" / "harness.c"
+#: The relay autotuner's harness: any experiment, any readings, any rule (with pid_gains.c, whose exact
+#: integers the autotuner shares), on the example configuration's pid_gains_t.
+AUTOTUNE_HARNESS = FIRMWARE / "proof" / "autotune_harness.c"
+AUTOTUNE_FEATURE_SET = "relay autotuner (pid_autotune.c), any experiment and rule"
 #: AVR's 16-bit int, and the host's.
 MACHDEPS = ("x86_16", "x86_64")
 #: Eva's precision: the lowest at which every run has no alarm (higher ones take minutes and prove the same).
@@ -74,6 +89,12 @@ class ProofRun:
     config: Path
     layout: int
     machdep: str
+    autotune: bool = False  # the autotuner's harness and sources instead of the controller's
+
+    @property
+    def shown(self) -> str:
+        """What the table's configuration column names: the configuration, or the autotuner's source."""
+        return _shown(AUTOTUNE_SOURCE) if self.autotune else _shown(self.config)
 
 
 @dataclass(frozen=True)
@@ -120,8 +141,12 @@ def layout_count(header: Path) -> int:
 
 def runs(configs: tuple[tuple[str, Path], ...] = PROOF_CONFIGS) -> list[ProofRun]:
     """Every run: each layout of each configuration, with each machdep."""
-    return [ProofRun(title, path, layout, machdep) for title, path in configs
-            for layout in range(layout_count(header_for(path))) for machdep in MACHDEPS]
+    controllers = [ProofRun(title, path, layout, machdep) for title, path in configs
+                   for layout in range(layout_count(header_for(path))) for machdep in MACHDEPS]
+    if configs != PROOF_CONFIGS:
+        return controllers
+    return controllers + [ProofRun(AUTOTUNE_FEATURE_SET, DEFAULT_CONFIG, 0, machdep, autotune=True)
+                          for machdep in MACHDEPS]
 
 
 SOURCE_DIRECTORY = FIRMWARE / "src"
@@ -131,24 +156,29 @@ def _include_flags(header: Path, source_directory: Path) -> list[str]:
     return [f"-I{header.parent}", f"-I{INCLUDE}", f"-I{source_directory}"]
 
 
-def _sources(source_directory: Path) -> list[Path]:
-    """The library's sources (LIBRARY_SOURCES), or their namesakes in a copy of firmware/src."""
-    return [source_directory / source.name for source in LIBRARY_SOURCES]
+def _sources(source_directory: Path, autotune: bool = False) -> list[Path]:
+    """The library's sources (LIBRARY_SOURCES), or their namesakes in a copy of firmware/src; for the
+    autotuner, pid_autotune.c and the pid_gains.c it shares code with."""
+    names = [AUTOTUNE_SOURCE.name, GAINS_SOURCE.name] if autotune else [source.name for source in LIBRARY_SOURCES]
+    return [source_directory / name for name in names]
 
 
 def eva_command(run: ProofRun, harness: Path = HARNESS, source_directory: Path = SOURCE_DIRECTORY) -> list[str]:
     header = header_for(run.config)
     defines = " ".join([*_include_flags(header, source_directory), f"-DPROOF_LAYOUT={run.layout}"])
+    # pid_autotune_result() fills its result only where it returns done: those states stay apart.
+    splits = ("pid_autotune_result:1" if run.autotune else
+              f"set_params_any_layout:0,pid_set_params_l{run.layout}:0")
     return [
         "frama-c", "-machdep", run.machdep, f"-cpp-extra-args={defines}",
-        *map(str, _sources(source_directory)), str(harness),
+        *map(str, _sources(source_directory, run.autotune)), str(AUTOTUNE_HARNESS if run.autotune else harness),
         "-eva", "-eva-precision", str(EVA_PRECISION),
         # The equality domain keeps what a branch learns of an expression (value < 2^(30 − shift)) for the
         # same expression later, each split shift apart.
         "-eva-domains", "cvalue,equality,symbolic-locations",
         # pid_set_params() refuses another scaling where it is fixed and changes nothing: its states that
         # succeeded and those that did not stay apart, as the harness keeps those of each set of flags.
-        "-eva-split-return-function", f"set_params_any_layout:0,pid_set_params_l{run.layout}:0",
+        "-eva-split-return-function", splits,
         "-then", "-metrics", "-metrics-eva-cover",
     ]
 
@@ -176,7 +206,8 @@ _DIE = re.compile(r"^ <(\d+)><([0-9a-f]+)>: Abbrev Number: \d+ \((DW_TAG_\w+)\)"
 _ATTRIBUTE = re.compile(r"^\s+<[0-9a-f]+>\s+(DW_AT_\w+)\s*:\s*(.*)$")
 
 
-def compiled_functions(header: Path, source_directory: Path = SOURCE_DIRECTORY) -> tuple[str, ...]:
+def compiled_functions(header: Path, source_directory: Path = SOURCE_DIRECTORY,
+                       autotune: bool = False) -> tuple[str, ...]:
     """The library's functions gcc emits for the header's feature sets: out of line or inlined somewhere.
 
     Built for the host at -O1 without optional inlining, so each function gcc keeps appears in its debug
@@ -185,15 +216,16 @@ def compiled_functions(header: Path, source_directory: Path = SOURCE_DIRECTORY) 
     contents = hashlib.sha256(header.read_bytes())
     for path in sorted(source_directory.iterdir()):
         contents.update(path.read_bytes())
-    return _compiled_functions(header, source_directory, contents.hexdigest())
+    return _compiled_functions(header, source_directory, contents.hexdigest(), autotune)
 
 
 @functools.cache
-def _compiled_functions(header: Path, source_directory: Path, contents: str) -> tuple[str, ...]:
-    """compiled_functions(); ``contents``, the digest of what gcc reads, only keys the cache."""
+def _compiled_functions(header: Path, source_directory: Path, contents: str, autotune: bool) -> tuple[str, ...]:
+    """compiled_functions(); ``contents``, the digest of what gcc reads, only keys the cache. For the
+    autotuner, pid_autotune.c's functions: pid_gains.c's beyond the ones it calls are the controller runs'."""
     names: set[str] = set()
     with tempfile.TemporaryDirectory() as directory:
-        for source in _sources(source_directory):
+        for source in _sources(source_directory, autotune)[:1] if autotune else _sources(source_directory):
             obj = Path(directory) / f"{source.stem}.o"
             subprocess.run(["gcc", "-std=c99", "-O1", "-fno-inline", "-g", "-c",
                             *_include_flags(header, source_directory),
@@ -245,16 +277,15 @@ def prove(run: ProofRun, harness: Path = HARNESS, source_directory: Path = SOURC
         raise ProofUnavailable("frama-c is not installed (Debian's frama-c-base; `invoke setup`)") from error
     seconds = time.monotonic() - started
     log = completed.stdout + completed.stderr
-    log_path = BUILD / "proof" / f"{_name(run.config)}_l{run.layout}_{run.machdep}.log"
+    log_path = BUILD / "proof" / f"{'autotune' if run.autotune else _name(run.config)}_l{run.layout}_{run.machdep}.log"
     if source_directory != SOURCE_DIRECTORY or harness != HARNESS:
         log_path = log_path.with_suffix(".variant.log")
     log_path.write_text(log, encoding="utf-8")
     if completed.returncode != 0 and _ALARMS.search(log) is None:
         raise ProofUnavailable(f"frama-c failed (exit {completed.returncode}); see {log_path}:\n{log[-3000:]}")
     alarms, unproven, messages, recursion, reached = parse(log)
-    return ProofResult(run.feature_set, _shown(run.config), run.layout, run.machdep, alarms,
-                       unproven, messages, recursion, compiled_functions(header, source_directory), reached,
-                       round(seconds, 1))
+    return ProofResult(run.feature_set, run.shown, run.layout, run.machdep, alarms, unproven, messages, recursion,
+                       compiled_functions(header, source_directory, run.autotune), reached, round(seconds, 1))
 
 
 def _version(command: list[str]) -> str:
@@ -269,7 +300,7 @@ def sources_digest() -> str:
     the configurations, this driver, and the versions of Frama-C and gcc."""
     digest = hashlib.sha256()
     headers = [header_for(path) for _, path in PROOF_CONFIGS]
-    for path in [*library_files(), HARNESS, *headers, Path(__file__)]:
+    for path in [*library_files(), HARNESS, AUTOTUNE_HARNESS, header_for(DEFAULT_CONFIG), *headers, Path(__file__)]:
         digest.update(path.read_bytes())
     digest.update(_version(["frama-c", "-version"]).encode())
     digest.update(_version(["gcc", "--version"]).encode())

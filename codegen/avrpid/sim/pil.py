@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from avrpid import autotune
 from avrpid.gen import header
+from avrpid.gen.gains_to_params import PhysicalGains
 from avrpid.model import PidParams
 from avrpid.sim import simulation as sim
 from avrpid.sim.scenario import Scenario
@@ -61,6 +64,9 @@ class PilRun:
     outer_measurements: list[int] = field(default_factory=list)  # ADC1
     outer_outputs: list[int] = field(default_factory=list)  # the inner loop's setpoint
     outer_plant_outputs: list[float] = field(default_factory=list)
+    # The autotuning demo: its tune's status after each sample, and what it sent on USART0.
+    tune_statuses: list[int] = field(default_factory=list)
+    uart: str = ""
 
     @property
     def period_cycles(self) -> int:
@@ -80,13 +86,49 @@ class PilRun:
         return [round(moment / self.scenario.sample_period) for moment in self.times]
 
 
+def float32(value: float) -> float:
+    """The single float nearest ``value``: what a C float of it holds."""
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
+def demo_gains(scenario: Scenario) -> PhysicalGains:
+    """The autotuning demo's pid_gains_t before the tune fills in Kp, Ti, Td and T: the scenario's structure
+    and limits, as the floats the firmware holds."""
+    config = scenario.derived.config
+    structure = config.structure
+    low, high = config.input_range or (0, 0)
+    return PhysicalGains(0.0, 0.0, 0.0, 0.0, float32(structure.setpoint_weight_p), float32(structure.setpoint_weight_d),
+                         float32(structure.filter_ratio or 0.0), float32(structure.tracking_time or 0.0),
+                         config.output_min, config.output_max, config.max_i_term or 0, low, high)
+
+
+def autotune_defines(scenario: Scenario) -> list[str]:
+    """PID_DEMO_AUTOTUNE_INIT, PID_DEMO_AUTOTUNE_RULE and PID_DEMO_GAINS_INIT for the autotuning demo."""
+    assert scenario.autotune is not None
+    fields = dataclasses.asdict(scenario.autotune.config)
+    experiment = ", ".join(f".{name} = {value}{'UL' if name == 'sample_period_us' else ''}"
+                           for name, value in fields.items())
+    gains = dataclasses.asdict(demo_gains(scenario))
+    gains["allow_coarse"] = int(gains["allow_coarse"])
+    template = ", ".join(f".{name} = {value.hex()}f" if isinstance(value, float) else f".{name} = {value}"
+                         for name, value in gains.items())
+    return [f"PID_DEMO_AUTOTUNE_INIT={{{experiment}}}",
+            f"PID_DEMO_AUTOTUNE_RULE={autotune.rule_code(scenario.autotune.rule):#x}ULL",
+            f"PID_DEMO_GAINS_INIT={{{template}}}"]
+
+
 def build_firmware(scenario: Scenario) -> tuple[Path, Path]:
-    """pid_config.h and the demo ELF for ``scenario``, under build/pil/<name>/."""
+    """pid_config.h and the demo ELF for ``scenario`` (the autotuning demo where it has [autotune]), under
+    build/pil/<name>/."""
     directory = BUILD / "pil" / scenario.name
     config_header = directory / "pid_config.h"
     header.write_if_changed(config_header, header.render(scenario.controllers, scenario.text), create_directory=True)
     derived = scenario.derived.config
     target = Target(derived.mcu, "-Os", derived.f_cpu)
+    if scenario.autotune is not None:
+        elf = avrbuild.autotune_demo(config_header, target, directory / "avrpid_autotune_demo.elf",
+                                     autotune_defines(scenario))
+        return config_header, elf
     return config_header, avrbuild.demo_app(config_header, target, directory / "avrpid_demo.elf")
 
 
@@ -106,7 +148,12 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
     # The step whose calls are timed: the controller's, or a cascade's inner loop's.
     _, controllers = header.controllers_of(scenario.controllers)
     timed = next(item.layout_index for item in controllers if item.derived is scenario.derived)
-    lib.avrpid_pil_attach(pil, avr, symbols[f"pid_step_l{timed}"], AVCC_MILLIVOLTS)
+    # The autotuning demo's timed step is the tuner's: what each sample of the experiment costs.
+    step_symbol = "pid_autotune_step" if scenario.autotune is not None else f"pid_step_l{timed}"
+    lib.avrpid_pil_attach(pil, avr, symbols[step_symbol], AVCC_MILLIVOLTS)
+    noise = scenario.noise.generator() if scenario.noise is not None else None
+    faults = scenario.faults
+    stuck_reading: int | None = None
 
     def read_int16(name: str) -> int:
         return int.from_bytes(bytes(ffi.buffer(avr.data + symbols[name], 2)), "little", signed=True)
@@ -136,10 +183,11 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
         plant.advance_to(now)
         if event == lib.AVRPID_PIL_STOPPED:
             raise SimulationError(f"{scenario.name}: the firmware stopped at {now:.6f} s")
+        open_actuator = faults.actuator_open_at is not None and now >= faults.actuator_open_at
         if event == lib.AVRPID_PIL_UNTIL:
             if avr.cycle >= end:
                 break
-            plant.set_input(now, duty + scenario.load_at(now))
+            plant.set_input(now, (0 if open_actuator else duty) + scenario.load_at(now))
         elif event == lib.AVRPID_PIL_ADC_START:
             if not sampling:  # a sample's first conversion: the period before it ends here
                 sampling = True
@@ -155,10 +203,14 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
                 lib.avrpid_pil_set_adc(pil, channel, millivolts_for(adc_reading(outer_measured_at)))
             else:
                 measured_at = plant.output
-                lib.avrpid_pil_set_adc(pil, channel, millivolts_for(adc_reading(measured_at)))
+                reading = adc_reading(measured_at + (noise() if noise is not None else 0.0))
+                if faults.sensor_stuck_at is not None and now >= faults.sensor_stuck_at:
+                    stuck_reading = reading if stuck_reading is None else stuck_reading
+                    reading = stuck_reading
+                lib.avrpid_pil_set_adc(pil, channel, millivolts_for(reading))
         elif event == lib.AVRPID_PIL_PWM_WRITE:
             duty = pil.pwm_value
-            plant.set_input(now, duty + scenario.load_at(now))
+            plant.set_input(now, (0 if open_actuator else duty) + scenario.load_at(now))
             sampling = False
             if measured_at is not None:  # the write that follows a measurement is a controller sample
                 result.times.append(now)
@@ -166,6 +218,8 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
                 result.measurements.append(read_int16("pid_demo_measurement"))
                 result.outputs.append(duty)
                 result.plant_outputs.append(measured_at)
+                if scenario.autotune is not None:
+                    result.tune_statuses.append(int(avr.data[symbols["pid_demo_tune_status"]]))
                 measured_at = None
             if outer_measured_at is not None:
                 result.outer_times.append(now)
@@ -183,6 +237,7 @@ def run(scenario: Scenario, progress: TextIO | None = sys.stderr) -> PilRun:
     cycles = pil.step.cycles
     result.step_cycles = CallCycles(int(cycles.calls), int(cycles.min), int(cycles.max), int(cycles.total))
     result.overruns = read_int16("pid_demo_overruns") & 0xFFFF
+    result.uart = bytes(ffi.buffer(pil.uart, pil.uart_length)).decode("ascii", errors="replace")
     return result
 
 
@@ -237,7 +292,7 @@ def _equal_to_host(name: str, checked: CrossCheck, run: PilRun) -> Check:
                  checked.describe(run))
 
 
-def _timing_checks(run: PilRun) -> list[Check]:
+def timing_checks(run: PilRun) -> list[Check]:
     """No missed sample, and the busiest period's CPU load within its bound."""
     bound = run.scenario.bounds["max_cpu_load"]
     return [Check("missed samples (firmware overrun count)", run.overruns, 0, run.overruns == 0),
@@ -252,7 +307,7 @@ def evaluate_cascade(run: PilRun, inner: CrossCheck, outer: CrossCheck) -> list[
     outer_run = dataclasses.replace(run, times=run.outer_times, setpoints=run.outer_setpoints,
                                     measurements=run.outer_measurements, outputs=run.outer_outputs)
     checks = [_equal_to_host("inner loop outputs = host pid_step", inner, run),
-              _equal_to_host("outer loop outputs = host pid_step", outer, outer_run), *_timing_checks(run)]
+              _equal_to_host("outer loop outputs = host pid_step", outer, outer_run), *timing_checks(run)]
     assert run.scenario.outer is not None
     path = sim.Trajectory(run.scenario.outer.config.gains.sample_period, [float(s) for s in run.outer_setpoints],
                           run.outer_plant_outputs, [float(u) for u in run.outer_outputs])
@@ -356,7 +411,7 @@ def evaluate(run: PilRun, checked: CrossCheck, refs: References) -> list[Check]:
     bounds = run.scenario.bounds
     from_ideal, from_host = deviation(run, refs.ideal), deviation(run, refs.fixed_point)
     checks = [
-        _equal_to_host("firmware outputs = host pid_step", checked, run), *_timing_checks(run),
+        _equal_to_host("firmware outputs = host pid_step", checked, run), *timing_checks(run),
         bounded("max |y PIL − y ideal float|", from_ideal, bounds["max_deviation_from_ideal"]),
         bounded("max |y PIL − y host fixed-point|", from_host, bounds["max_deviation_from_host"]),
     ]

@@ -34,7 +34,8 @@ EXAMPLES = REPO / "examples" / "arduino"
 OUTPUT = BUILD / "arduino" / NAME
 #: The firmware files copied under another name, so that Arduino, which compiles every .c, .cpp and .S
 #: of a library, compiles them only where the sketch includes them.
-RENAMED = {"pid.c": "pid.c.inc", "pid_gains.c": "pid_gains.c.inc", "pid_step_avr.S": "pid_step_avr.S.inc"}
+RENAMED = {"pid.c": "pid.c.inc", "pid_gains.c": "pid_gains.c.inc", "pid_autotune.c": "pid_autotune.c.inc",
+           "pid_step_avr.S": "pid_step_avr.S.inc"}
 #: The general controller's configuration, and the header the package generates from it into src/.
 GENERAL_CONFIG = LIBRARY_FILES / "general.toml"
 GENERAL_HEADER = "avrpid_general_config.h"

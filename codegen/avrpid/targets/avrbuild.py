@@ -12,7 +12,7 @@ from itertools import pairwise
 from pathlib import Path
 
 from avrpid.targets import toolchain
-from avrpid.targets.paths import AVR_LIBRARY_SOURCES, BUILD, FIRMWARE, INCLUDE
+from avrpid.targets.paths import AUTOTUNE_SOURCE, AVR_LIBRARY_SOURCES, BUILD, FIRMWARE, INCLUDE
 
 AVR_FLAGS = (
     "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
@@ -86,6 +86,8 @@ def compile_elf(sources: Sequence[Path], output: Path, target: Target,
 
 
 TIMER0_PRESCALERS = (1, 8, 64, 256, 1024)
+#: The demo firmwares' board: Timer0, ADC, PWM and USART0 of the ATmega328P.
+BOARD_SOURCE = FIRMWARE / "board" / "board.c"
 #: Below this many CPU cycles between timer interrupts the demo app would spend its time in the ISR.
 MIN_TIMER_INTERRUPT_CYCLES = 1000
 #: The demo's sample period may miss the configured one by this much before the build refuses it.
@@ -147,8 +149,16 @@ def demo_app(config_header: Path, target: Target, output: Path | None = None) ->
     """The demo application (firmware/app) built against ``config_header``, timed for its sample period."""
     output = output or BUILD / "app" / f"avrpid_demo_{target.slug}.elf"
     timer = demo_timer(sample_period(config_header), target.f_cpu)
-    return compile_elf([*AVR_LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c"))],
-                       output, target, [config_header.parent], timer.defines)
+    return compile_elf([*AVR_LIBRARY_SOURCES, *sorted((FIRMWARE / "app").glob("*.c")), BOARD_SOURCE],
+                       output, target, [config_header.parent, BOARD_SOURCE.parent], timer.defines)
+
+
+def autotune_demo(config_header: Path, target: Target, output: Path, defines: Sequence[str]) -> Path:
+    """The autotuning demo (firmware/autotune_demo) built against ``config_header``, with the experiment,
+    the rule and the controller's structure as ``defines`` (PID_DEMO_AUTOTUNE_INIT and the rest)."""
+    timer = demo_timer(sample_period(config_header), target.f_cpu)
+    return compile_elf([*AVR_LIBRARY_SOURCES, AUTOTUNE_SOURCE, FIRMWARE / "autotune_demo" / "main.c", BOARD_SOURCE],
+                       output, target, [config_header.parent, BOARD_SOURCE.parent], [*timer.defines, *defines])
 
 
 def vector_runner(target: Target, config_header: Path, gains: bool = False) -> Path:

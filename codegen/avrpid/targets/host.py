@@ -7,6 +7,7 @@ so the C compiler, not this file, supplies their values.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import subprocess
@@ -16,10 +17,11 @@ from pathlib import Path
 from types import ModuleType
 from typing import Literal
 
+from avrpid import autotune
 from avrpid.gen import header, macros
 from avrpid.model import Layout, PidParams
 from avrpid.targets import cbuild
-from avrpid.targets.paths import INCLUDE, LIBRARY_SOURCES, library_files
+from avrpid.targets.paths import AUTOTUNE_SOURCE, GAINS_SOURCE, INCLUDE, LIBRARY_SOURCES, library_files
 
 Variant = Literal["plain", "ubsan", "clang-ubsan"]
 #: The variants under a sanitizer: any undefined behaviour aborts the process.
@@ -88,6 +90,15 @@ def params_values(params: PidParams, layouts: Sequence[Layout], layout: Layout |
     return values
 
 
+#: pid.h's pid_gains_t, which both cdefs below declare.
+_GAINS_CDEF = """typedef struct {
+    float kp, ti, td, sample_period, b, c, n, tt;
+    int16_t output_min, output_max, max_i_term, input_min, input_max;
+    uint8_t allow_coarse;
+} pid_gains_t;
+"""
+
+
 def api_cdef(layouts: Sequence[Layout]) -> str:
     """The cdef of pid.h for these layouts; cffi checks it against the real header when compiling."""
     optional = "".join(f"    {_OPTIONAL_TYPES[name]} {name};\n" for name in header.optional_fields(layouts))
@@ -116,12 +127,7 @@ typedef struct {{
     int32_t integral_max;
 {optional}    pid_scaling_t scaling;
 }} pid_params_t;
-typedef struct {{
-    float kp, ti, td, sample_period, b, c, n, tt;
-    int16_t output_min, output_max, max_i_term, input_min, input_max;
-    uint8_t allow_coarse;
-}} pid_gains_t;
-typedef struct {{
+{_GAINS_CDEF}typedef struct {{
     int32_t integral;
     uint8_t flags;
 {wide}    ...;
@@ -248,3 +254,62 @@ class HostPid:
     @property
     def integral(self) -> int:
         return int(self._state.wide_integral if self.layout.wide_integral else self._state.integral)
+
+
+def autotune_cdef() -> str:
+    """pid_autotune.h as cffi reads it: its declarations without comments, preprocessor lines or the C++
+    guard, after pid.h's pid_gains_t, and its integer constants; cffi checks them against the real header
+    when compiling."""
+    text = (INCLUDE / "pid_autotune.h").read_text(encoding="utf-8").replace("\\\n", "")
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.DOTALL)
+    kept = [line for line in text.splitlines()
+            if line.strip() and not line.lstrip().startswith("#") and line.strip() not in ('extern "C" {', "}")]
+    constants = re.findall(r"^#define (PID_AUTOTUNE_[A-Z0-9_]+) ", text, re.MULTILINE)
+    return _GAINS_CDEF + "\n".join(kept) + "".join(f"\n#define {name} ..." for name in constants) + "\n"
+
+
+def build_autotune(config_header: Path, variant: Variant = "plain") -> ModuleType:
+    """pid_autotune.c for the host, with pid_gains.c, whose exact integers it shares (its gains function fills
+    pid.h's pid_gains_t, hence the header)."""
+    flags = variant_flags(variant)
+    config_header = config_header.resolve()
+    return cbuild.build(
+        f"_avrpid_autotune_{variant.replace('-', '_')}", autotune_cdef(), '#include "pid_autotune.h"\n',
+        sources=[AUTOTUNE_SOURCE, GAINS_SOURCE], include_dirs=[INCLUDE, config_header.parent],
+        depends=[*library_files(), config_header], compile_args=flags.compile_args, link_args=flags.link_args,
+        compiler=flags.compiler)
+
+
+class HostTuner:
+    """pid_autotune_t in a compiled module, with avrpid.autotune.Tuner's interface."""
+
+    def __init__(self, module: ModuleType, config: autotune.Config, measurement: int) -> None:
+        self._ffi, self._lib = module.ffi, module.lib
+        self._config = self._ffi.new("pid_autotune_config_t *", dataclasses.asdict(config))
+        self._tuner = self._ffi.new("pid_autotune_t *")
+        self._lib.pid_autotune_start(self._tuner, self._config, measurement)
+
+    def step(self, measurement: int) -> int:
+        return int(self._lib.pid_autotune_step(self._tuner, measurement))
+
+    @property
+    def status(self) -> int:
+        return int(self._lib.pid_autotune_status(self._tuner))
+
+    def result(self) -> autotune.Result | None:
+        result = self._ffi.new("pid_autotune_result_t *")
+        if self._lib.pid_autotune_result(self._tuner, result) != autotune.DONE:
+            return None
+        return autotune.Result(result.ku_numerator, result.ku_denominator, result.period_sum, result.swing_sum,
+                               result.cycles)
+
+    def gains(self, rule: str) -> tuple[float, float, float, float] | None:
+        gains = self._ffi.new("pid_gains_t *")
+        if self._lib.pid_autotune_gains(self._tuner, autotune.rule_code(rule), gains) != autotune.DONE:
+            return None
+        return (gains.kp, gains.ti, gains.td, gains.sample_period)
+
+    def report(self) -> str:
+        line = self._ffi.new("char[]", self._lib.PID_AUTOTUNE_REPORT_MAX + 1)
+        length = self._lib.pid_autotune_report(self._tuner, line)
+        return self._ffi.string(line, length).decode()

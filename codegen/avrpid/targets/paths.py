@@ -14,8 +14,11 @@ REPO = Path(os.environ.get("AVRPID_ROOT") or Path(__file__).resolve().parents[3]
 FIRMWARE = REPO / "firmware"
 INCLUDE = FIRMWARE / "include"
 #: What a host build compiles; AVR builds add the assembly kernel, which guards itself by MUL.
-LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c", FIRMWARE / "src" / "pid_gains.c")
+GAINS_SOURCE = FIRMWARE / "src" / "pid_gains.c"
+LIBRARY_SOURCES = (FIRMWARE / "src" / "pid.c", GAINS_SOURCE)
 AVR_LIBRARY_SOURCES = (*LIBRARY_SOURCES, FIRMWARE / "src" / "pid_step_avr.S")
+#: The relay autotuner, which a firmware compiles beside the library where it tunes on the device.
+AUTOTUNE_SOURCE = FIRMWARE / "src" / "pid_autotune.c"
 
 
 def library_files() -> list[Path]:

@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include <simavr/avr_adc.h>
+#include <simavr/avr_uart.h>
 #include <simavr/sim_avr.h>
 #include <simavr/sim_elf.h>
 #include <simavr/sim_io.h>
@@ -176,9 +177,20 @@ static void on_pwm_write(struct avr_irq_t *irq, uint32_t value, void *param)
     pil->event = AVRPID_PIL_PWM_WRITE;
 }
 
+static void on_uart_output(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    avrpid_pil_t *pil = param;
+
+    (void)irq;
+    if (pil->uart_length < sizeof pil->uart) {
+        pil->uart[pil->uart_length++] = (char)(value & 0xFFu);
+    }
+}
+
 void avrpid_pil_attach(avrpid_pil_t *pil, avr_t *avr, uint32_t step_address, uint32_t avcc_millivolts)
 {
     int channel;
+    uint32_t uart_flags = 0;
 
     memset(pil, 0, sizeof *pil);
     pil->avr = avr;
@@ -190,6 +202,10 @@ void avrpid_pil_attach(avrpid_pil_t *pil, avr_t *avr, uint32_t step_address, uin
     }
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_OUT_TRIGGER), on_adc_start, pil);
     avr_irq_register_notify(avr_iomem_getirq(avr, OCR1AL_ADDRESS, NULL, AVR_IOMEM_IRQ_ALL), on_pwm_write, pil);
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &uart_flags);
+    uart_flags &= ~(uint32_t)AVR_UART_FLAG_STDIO;
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &uart_flags);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_output, pil);
 }
 
 int avrpid_pil_run(avrpid_pil_t *pil, avr_cycle_count_t until)

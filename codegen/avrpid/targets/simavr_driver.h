@@ -40,9 +40,12 @@ typedef struct {
     avr_cycle_count_t sleeping;   /* cycles the core spent asleep, in total (wake-up latency included) */
     avrpid_call_timer_t step;     /* pid_step's calls */
     avr_irq_t *adc[8];
+    uint16_t uart_length;         /* characters USART0 sent, kept up to the buffer's size */
+    char uart[1024];
 } avrpid_pil_t;
 
-/* Attach to a loaded ATmega328P: ADC reference AVCC at avcc_millivolts, no real-time sleeping. */
+/* Attach to a loaded ATmega328P: ADC reference AVCC at avcc_millivolts, no real-time sleeping, USART0's
+ * output into uart (not the console). */
 void avrpid_pil_attach(avrpid_pil_t *pil, avr_t *avr, uint32_t step_address, uint32_t avcc_millivolts);
 
 /* Run until an event or until the cycle counter reaches until; returns the AVRPID_PIL_* event. */

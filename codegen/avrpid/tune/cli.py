@@ -193,10 +193,17 @@ def identify(arguments: argparse.Namespace) -> int:
             raise design.UsageError(f"--hysteresis: must be >= 0 counts (got {hysteresis:g})")
         try:
             data = config.read_file(arguments.data)
-            record = identification.parse_csv(data)
-            if relay:
-                result = identification.relay(record, arguments.amplitude, hysteresis, progress=sys.stderr)
+            line = identification.report_line(data) if relay else None
+            if line is not None:
+                for name, value in (("--amplitude", arguments.amplitude), ("--hysteresis", arguments.hysteresis)):
+                    if value is not None:
+                        raise design.UsageError(f"{name}: the device's report states it; remove {name}")
+                result = identification.relay_report(line)
+            elif relay:
+                result = identification.relay(identification.parse_csv(data), arguments.amplitude, hysteresis,
+                                              progress=sys.stderr)
             else:
+                record = identification.parse_csv(data)
                 fit = identification.fit_step(record, progress=sys.stderr)
         except ConfigError as problem:
             raise InputError(arguments.data, problem) from None

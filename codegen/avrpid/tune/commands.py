@@ -87,10 +87,11 @@ def register(commands: argparse._SubParsersAction) -> None:
         description="Fit a plant model to recorded data: a CSV with a header row naming time (s), output "
                     "(counts) and measurement (counts).",
         epilog=f"Methods and their accuracy: {DOCS}.")
-    identify.add_argument("data", type=Path, help="recorded data (CSV)")
+    identify.add_argument("data", type=Path, help="recorded data (CSV), or for a relay a serial log holding the "
+                                                  "device's AT1 report line")
     identify.add_argument("--kind", required=True, choices=("step", "relay"),
                           help="step: one output step, FOPDT by least squares; relay: relay feedback, Ku and Pu "
-                               "(and an FOPDT from an asymmetric relay)")
+                               "(and an FOPDT from an asymmetric relay's CSV)")
     identify.add_argument("--amplitude", type=float, metavar="D",
                           help="relay: the relay amplitude d in output counts (default: half the output's "
                                "peak-to-peak)")

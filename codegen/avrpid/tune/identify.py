@@ -12,6 +12,9 @@ the stable cycles, a the mean half peak-to-peak of the measurement over them, an
 amplitude d with hysteresis H, Ku = 4d/(π·√(a² − H²)), the describing function's estimate. A relay that
 is asymmetric about the level the record starts at (where the plant is at rest) also gives the static
 gain K = mean Δy / mean Δu over whole cycles, and with it the FOPDT through the point (Ku, Pu).
+
+A relay experiment run on the device (pid_autotune.c) reports itself as one line starting ``AT1``
+(docs/autotune.md); given that line, among any other text, Ku and Pu are the device's own exact values.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import TextIO
 import numpy as np
 from scipy import optimize
 
+from avrpid import autotune
 from avrpid.gen.config import ConfigError
 
 COLUMNS = ("time", "output", "measurement")
@@ -212,6 +216,26 @@ def relay(record: Record, amplitude: float | None, hysteresis: float, progress: 
     dead_time = (math.pi - math.atan(time_constant * frequency)) / frequency
     return RelayResult(ultimate_gain, ultimate_period, oscillation, relay_amplitude, hysteresis, len(cycles),
                        gain, time_constant, dead_time)
+
+
+def report_line(text: str) -> str | None:
+    """The device's report line (``AT1 ...``) in a serial log, or None where the text has none."""
+    lines = [line.strip() for line in text.splitlines() if line.strip().startswith("AT1 ")]
+    return lines[-1] if lines else None
+
+
+def relay_report(line: str) -> RelayResult:
+    """Ku and Pu from the device's report line; ConfigError where it is malformed or the tune did not finish."""
+    try:
+        report = autotune.parse_report(line)
+    except ValueError as problem:
+        raise ConfigError("report", f"{problem}; give the line the device printed, unchanged") from None
+    if report.ku is None:
+        raise ConfigError("report", f"the tune ended with status {report.status_name} "
+                          f"({autotune.STATUS_MEANINGS[report.status]}), so it measured no Ku; see docs/autotune.md")
+    amplitude = report.swing_sum / (2 * report.agreeing)
+    return RelayResult(float(report.ku), report.ultimate_period, amplitude, float(report.amplitude),
+                       float(report.hysteresis), report.agreeing)
 
 
 def plot_step(record: Record, fit: StepFit, path: str) -> bool:
