@@ -146,7 +146,9 @@ def test_bad_scenarios_name_the_field(tmp_path: Path, original: str, replacement
 def test_report_page_renders_completely_in_headless_chromium(tmp_path: Path) -> None:
     browser = shutil.which("chromium")
     assert browser, "the report test needs Debian's chromium: run `invoke setup` as root"
-    results = pil_report.run_all(pil_report.default_scenarios(), progress=None)
+    # The default scenarios and a tune, whose figure has no reference loops, only the host's replay.
+    tune = pil_report.SCENARIOS / "autotune" / "fopdt_lag_0_3.toml"
+    results = pil_report.run_all([*pil_report.default_scenarios(), tune], progress=None)
     cycle_rows, _ = reports.cycle_report()
     from avrpid.gen import cli
     from avrpid.targets import avrbuild

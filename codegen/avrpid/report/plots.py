@@ -30,12 +30,15 @@ def scenario_figure(result: ScenarioResult, path: Path) -> Path:
     run, refs, limits = result.run, result.references, result.scenario.derived.config
     figure, (response, control) = pyplot.subplots(2, 1, figsize=(10, 7), sharex=True,
                                                   gridspec_kw={"height_ratios": [3, 2]})
-    ideal_times = _times(refs.ideal)
-    response.step(ideal_times, refs.ideal.setpoints, where="post", color="black", linewidth=1, label="setpoint")
-    response.plot(ideal_times, refs.ideal.outputs, color="tab:gray", linewidth=2.5, alpha=0.6,
-                  label="ideal loop (float PID, exact measurement)")
-    response.plot(_times(refs.fixed_point), refs.fixed_point.outputs, color="tab:blue", linewidth=1.2,
-                  label="host fixed point (pid.c via cffi)")
+    if refs is not None:
+        ideal_times = _times(refs.ideal)
+        response.step(ideal_times, refs.ideal.setpoints, where="post", color="black", linewidth=1, label="setpoint")
+        response.plot(ideal_times, refs.ideal.outputs, color="tab:gray", linewidth=2.5, alpha=0.6,
+                      label="ideal loop (float PID, exact measurement)")
+        response.plot(_times(refs.fixed_point), refs.fixed_point.outputs, color="tab:blue", linewidth=1.2,
+                      label="host fixed point (pid.c via cffi)")
+    else:  # a cascade or a tune, checked against the host's replay of the firmware's own readings
+        response.step(run.times, run.setpoints, where="post", color="black", linewidth=1, label="setpoint")
     response.plot(run.times, run.plant_outputs, color="tab:red", linewidth=1, linestyle="--",
                   label="PIL (firmware in simavr)")
     response.set_ylabel("plant output y (counts)")
@@ -47,8 +50,12 @@ def scenario_figure(result: ScenarioResult, path: Path) -> Path:
     response.text(0.01, 0.99, text, transform=response.transAxes, fontsize=6.5, va="top", family="monospace",
                   bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "lightgray"})
 
-    control.step(_times(refs.fixed_point), refs.fixed_point.controls, where="post", color="tab:blue",
-                 linewidth=1.2, label="host fixed point")
+    if refs is not None:
+        control.step(_times(refs.fixed_point), refs.fixed_point.controls, where="post", color="tab:blue",
+                     linewidth=1.2, label="host fixed point")
+    else:
+        control.step(run.times, result.cross.host_outputs, where="post", color="tab:blue", linewidth=1.2,
+                     label="host replay of the firmware's readings")
     control.step(run.times, run.outputs, where="post", color="tab:red", linewidth=1, linestyle="--",
                  label="PIL (OCR1A)")
     for level, name in ((limits.output_min, "output min"), (limits.output_max, "output max")):
