@@ -295,7 +295,7 @@ def test_a_fault_aborts_into_the_safe_output(name: str) -> None:
                                                                    else 0.0)
     fault_sample = next(index for index, when in enumerate(run.times) if when >= moment)
     expected, by = _stated_bound(run, fault_sample)
-    aborted = next(index for index, status in enumerate(run.tune_statuses) if status != autotune.RUNNING)
+    aborted = autotune_pil.ended_at(run)
     assert run.tune_statuses[aborted] == expected
     assert aborted <= by
     assert set(run.outputs[aborted:]) == {tune.config.safe_output}

@@ -126,9 +126,9 @@ AUTOTUNE_OUT_OF_LINE static void end_cycle(pid_autotune_t *tuner, uint16_t low_s
     tuner->swing_sum += swing;
     tuner->agreeing++;
     if (tuner->agreeing >= config->agree_cycles) {
-        tuner->status = PID_AUTOTUNE_DONE;
+        (void)stop(tuner, PID_AUTOTUNE_DONE);
     } else if (tuner->cycles >= config->max_cycles) {
-        tuner->status = PID_AUTOTUNE_ABORT_UNSETTLED;
+        (void)stop(tuner, PID_AUTOTUNE_ABORT_UNSETTLED);
     } else if (!(config->options & PID_AUTOTUNE_FIXED_BIAS) &&
                !agrees(2u * (uint32_t)tuner->high_samples, period, 1u, config->tolerance)) {
         /* The bias moves while the halves differ by more than the tolerance, then holds: a steady relay. */
@@ -311,6 +311,7 @@ static float nearest_float(uint32_t a, uint32_t b, uint32_t c, uint32_t d)
 {
     pid_exact_t numerator;
     pid_exact_t denominator;
+    int16_t numerator_bits;
     int16_t exponent;
     uint32_t mantissa = 0u;
     uint32_t bits;
@@ -319,10 +320,11 @@ static float nearest_float(uint32_t a, uint32_t b, uint32_t c, uint32_t d)
 
     exact_product(&numerator, a, b);
     exact_product(&denominator, c, d);
-    if (pid_exact_bits(&numerator) == 0u) {
+    numerator_bits = (int16_t)pid_exact_bits(&numerator);
+    if (numerator_bits == 0) {
         return 0.0f;
     }
-    exponent = (int16_t)((int16_t)pid_exact_bits(&numerator) - (int16_t)pid_exact_bits(&denominator));
+    exponent = (int16_t)(numerator_bits - (int16_t)pid_exact_bits(&denominator));
     if (exponent > 0) {
         pid_exact_shift_left(&denominator, (uint16_t)exponent);
     } else {

@@ -41,7 +41,7 @@ def run(name: str) -> pil.PilRun:
 
 @functools.cache
 def checks(name: str) -> tuple[pil.Check, ...]:
-    return tuple(autotune_pil.evaluate(run(name)))
+    return tuple(autotune_pil.evaluate(run(name), autotune_pil.cross_check(run(name))))
 
 
 @functools.cache
@@ -102,7 +102,7 @@ def tune_table() -> str:
     for name in TUNES:
         loaded, item = load(name), run(name)
         assert loaded.autotune is not None
-        done = next(index for index, status in enumerate(item.tune_statuses) if status != autotune.RUNNING)
+        done = autotune_pil.ended_at(item)
         plant = loaded.plant_model
         rows.append(" | ".join([
             f"| [{name}](../firmware/scenarios/autotune/{name}.toml)", plant.describe(),
@@ -116,7 +116,7 @@ def fault_table() -> str:
     for name in FAULTS:
         loaded, item = load(name), run(name)
         assert loaded.autotune is not None
-        aborted = next(index for index, status in enumerate(item.tune_statuses) if status != autotune.RUNNING)
+        aborted = autotune_pil.ended_at(item)
         status = item.tune_statuses[aborted]
         faults = loaded.faults
         fault = (f"sensor stuck at {faults.sensor_stuck_at:g} s" if faults.sensor_stuck_at is not None else

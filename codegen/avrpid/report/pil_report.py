@@ -37,7 +37,8 @@ def run_scenario(path: Path, progress: TextIO | None = sys.stderr) -> ScenarioRe
     loaded = scenario.load(path)
     run = pil.run(loaded, progress)
     if loaded.autotune is not None:
-        return ScenarioResult(loaded, run, autotune_pil.cross_check(run), None, autotune_pil.evaluate(run))
+        host_check = autotune_pil.cross_check(run)
+        return ScenarioResult(loaded, run, host_check, None, autotune_pil.evaluate(run, host_check))
     cross = pil.cross_check(run)
     if loaded.outer is not None:
         return ScenarioResult(loaded, run, cross, None, pil.evaluate_cascade(run, cross, pil.cross_check_outer(run)))

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 import sys
 import time
 from dataclasses import dataclass, field
@@ -25,6 +24,7 @@ from avrpid.gen.gains_to_params import PhysicalGains
 from avrpid.model import PidParams
 from avrpid.sim import simulation as sim
 from avrpid.sim.scenario import Scenario
+from avrpid.sim.vectors import single_gains
 from avrpid.targets import avrbuild, host
 from avrpid.targets.avrbuild import Target
 from avrpid.targets.paths import BUILD
@@ -86,20 +86,15 @@ class PilRun:
         return [round(moment / self.scenario.sample_period) for moment in self.times]
 
 
-def float32(value: float) -> float:
-    """The single float nearest ``value``: what a C float of it holds."""
-    return struct.unpack("<f", struct.pack("<f", value))[0]
-
-
 def demo_gains(scenario: Scenario) -> PhysicalGains:
     """The autotuning demo's pid_gains_t before the tune fills in Kp, Ti, Td and T: the scenario's structure
     and limits, as the floats the firmware holds."""
     config = scenario.derived.config
     structure = config.structure
     low, high = config.input_range or (0, 0)
-    return PhysicalGains(0.0, 0.0, 0.0, 0.0, float32(structure.setpoint_weight_p), float32(structure.setpoint_weight_d),
-                         float32(structure.filter_ratio or 0.0), float32(structure.tracking_time or 0.0),
-                         config.output_min, config.output_max, config.max_i_term or 0, low, high)
+    return single_gains(PhysicalGains(0.0, 0.0, 0.0, 0.0, structure.setpoint_weight_p, structure.setpoint_weight_d,
+                                      structure.filter_ratio or 0.0, structure.tracking_time or 0.0,
+                                      config.output_min, config.output_max, config.max_i_term or 0, low, high))
 
 
 def autotune_defines(scenario: Scenario) -> list[str]:
@@ -267,13 +262,18 @@ def host_controller(run: PilRun, params: PidParams | None = None, outer: bool = 
     return host.HostPid(host.build(run.config_header), params or derived.params, index)
 
 
+def first_divergence(expected: list[int], firmware: list[int]) -> int | None:
+    """The index of the first sample where the two differ (or where the shorter ends), None if all equal."""
+    divergent = next((index for index, (a, b) in enumerate(zip(expected, firmware)) if a != b), None)
+    if divergent is None and len(expected) != len(firmware):
+        divergent = min(len(expected), len(firmware))
+    return divergent
+
+
 def _compare(controller: host.HostPid, setpoints: list[int], measurements: list[int],
              firmware: list[int]) -> CrossCheck:
     outputs = controller.steps(setpoints, measurements)
-    divergent = next((index for index, (a, b) in enumerate(zip(outputs, firmware)) if a != b), None)
-    if divergent is None and len(outputs) != len(firmware):
-        divergent = min(len(outputs), len(firmware))
-    return CrossCheck(outputs, divergent)
+    return CrossCheck(outputs, first_divergence(outputs, firmware))
 
 
 def cross_check(run: PilRun) -> CrossCheck:

@@ -25,7 +25,7 @@ from avrpid import autotune
 from avrpid.gen import config as configuration
 from avrpid.gen import factors, gains_to_params
 from avrpid.model import Pid, PidParams
-from avrpid.sim.pil import Check, CrossCheck, PilRun, bounded, demo_gains, timing_checks
+from avrpid.sim.pil import Check, CrossCheck, PilRun, bounded, demo_gains, first_divergence, timing_checks
 from avrpid.sim.scenario import Scenario
 from avrpid.targets import host
 from avrpid.tune import analysis, identify
@@ -147,8 +147,12 @@ def host_outputs(run: PilRun) -> list[int]:
 def cross_check(run: PilRun) -> CrossCheck:
     """The run replayed on the host (pid_autotune.c, then pid.c with the tuned parameters)."""
     outputs = host_outputs(run)
-    divergent = next((index for index, (a, b) in enumerate(zip(outputs, run.outputs)) if a != b), None)
-    return CrossCheck(outputs, divergent)
+    return CrossCheck(outputs, first_divergence(outputs, run.outputs))
+
+
+def ended_at(run: PilRun) -> int:
+    """The sample at which the tune ended (finished or aborted)."""
+    return next(index for index, status in enumerate(run.tune_statuses) if status != autotune.RUNNING)
 
 
 @dataclass(frozen=True)
@@ -194,7 +198,7 @@ def relay_record(run: PilRun, bias: int) -> identify.Record:
     """The trace of the tune's steady relay: its last samples at the levels bias ± d, up to its end."""
     assert run.scenario.autotune is not None
     amplitude = run.scenario.autotune.config.amplitude
-    end = max(index for index, status in enumerate(run.tune_statuses) if status == autotune.RUNNING) + 1
+    end = ended_at(run)
     start = end
     while start > 0 and run.outputs[start - 1] in (bias - amplitude, bias + amplitude):
         start -= 1
@@ -219,14 +223,15 @@ def relative(value: float, reference: float) -> float:
     return abs(value - reference) / abs(reference)
 
 
-def evaluate(run: PilRun) -> list[Check]:
-    """The checks of an autotuning run (see the module's docstring)."""
+def evaluate(run: PilRun, host_check: CrossCheck) -> list[Check]:
+    """The checks of an autotuning run (see the module's docstring), with its replay on the host
+    (cross_check())."""
     scenario = run.scenario
     assert scenario.autotune is not None
     tune, rule = scenario.autotune.config, scenario.autotune.rule
     model = replay(run)
     checks = [_equal("firmware outputs = model (autotune, then the tuned PID)", model.outputs, run.outputs, run),
-              _equal("firmware outputs = host pid_autotune.c and pid.c", host_outputs(run), run.outputs, run),
+              _equal("firmware outputs = host pid_autotune.c and pid.c", host_check.host_outputs, run.outputs, run),
               _equal("tune status = model's, sample for sample", model.statuses, run.tune_statuses, run),
               Check("report line on USART0 = model's", 0.0, 0.0, run.uart == model.tuner.report() + "\n",
                     run.uart.strip()),
@@ -260,9 +265,7 @@ def evaluate(run: PilRun) -> list[Check]:
 
 
 def _equal(name: str, expected: list[int], firmware: list[int], run: PilRun) -> Check:
-    divergent = next((index for index, (a, b) in enumerate(zip(expected, firmware)) if a != b), None)
-    if divergent is None and len(expected) != len(firmware):
-        divergent = min(len(expected), len(firmware))
+    divergent = first_divergence(expected, firmware)
     detail = (f"all {len(firmware)} samples equal" if divergent is None else
               f"sample {divergent} at {run.times[divergent]:.4f} s: firmware {firmware[divergent]}, "
               f"expected {expected[divergent]}")
